@@ -1,0 +1,117 @@
+"""The ``leafnbv`` command line.
+
+Only argument parsing and printing live here; every job is a function in
+another module.  Errors that a user can fix (a bad file, a bad value) are
+printed as one ``error:`` line with exit status 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from planner.hpr import VisibilityError
+from sim.plantio import PlantFileError
+from sim.stages import N_STAGES
+
+USER_ERRORS = (PlantFileError, VisibilityError, ValueError, FileNotFoundError)
+
+
+def _print_table(d: dict, indent: int = 0) -> None:
+    pad = " " * indent
+    for k, v in d.items():
+        if isinstance(v, dict):
+            print(f"{pad}{k}:")
+            _print_table(v, indent + 2)
+        elif isinstance(v, list) and v and isinstance(v[0], dict):
+            print(f"{pad}{k}: {len(v)} rows")
+        else:
+            print(f"{pad}{k}: {v}")
+
+
+def _cmd_plant_generate(a) -> dict:
+    from scenarios.plant_jobs import generate
+
+    return generate(a.cultivar, a.stage, a.seed, Path(a.output), a.voxel, a.decimals)
+
+
+def _cmd_plant_info(a) -> dict:
+    from scenarios.plant_jobs import info
+
+    return info(Path(a.file), occlusion=not a.no_occlusion)
+
+
+def _cmd_plant_mesh(a) -> dict:
+    from scenarios.plant_jobs import mesh
+    from sim.meshing import MeshParams
+
+    params = MeshParams.paper() if a.paper else MeshParams(depth=a.depth)
+    out = Path(a.out) if a.out else Path(a.file).with_suffix("").with_name(Path(a.file).stem + "_meshes")
+    s = mesh(Path(a.file), out, params)
+    print(f"wrote {s['leaves']} leaf meshes to {out}/ (meshes.csv, meshes.json, leaf_*.obj)")
+    return {k: v for k, v in s.items() if k != "leaves_detail"}
+
+
+def _cmd_demo(a) -> dict:
+    from scenarios.plant_jobs import demo
+
+    s = demo(Path(a.out))
+    print(f"demo outputs in {a.out}/ (summary.json, meshes/)")
+    return s
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="leafnbv", description="Plan, fly and validate UAV next-best-view scans of plants.")
+    p.add_argument("--json", action="store_true", help="print results as JSON instead of a table")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    plant = sub.add_parser("plant", help="generate, inspect and mesh plant clouds").add_subparsers(dest="plant_cmd", required=True)
+    g = plant.add_parser("generate", help="generate a labelled strawberry plant (LAST-Straw format)")
+    g.add_argument("--cultivar", choices=["A", "B"], default="A", help="A: like A2 (fewer, larger leaves); B: like B1")
+    g.add_argument("--stage", type=int, choices=range(1, N_STAGES + 1), metavar=f"1..{N_STAGES}", default=7)
+    g.add_argument("--seed", type=int, default=0)
+    g.add_argument("--voxel", type=float, default=None, help="downsample to this voxel size, metres")
+    g.add_argument("--decimals", type=int, default=6, help="digits after the millimetre point in .xyz (default 6)")
+    g.add_argument("-o", "--output", required=True, help="output file (.xyz millimetres, or .ply)")
+    g.set_defaults(func=_cmd_plant_generate)
+
+    i = plant.add_parser("info", help="points, classes, leaves, extent and an occlusion estimate")
+    i.add_argument("file")
+    i.add_argument("--no-occlusion", action="store_true", help="skip the (slower) HPR occlusion estimate")
+    i.set_defaults(func=_cmd_plant_info)
+
+    m = plant.add_parser("mesh", help="Poisson mesh per leaf: OBJ files and a summary")
+    m.add_argument("file")
+    m.add_argument("-o", "--out", default=None, help="output folder (default: FILE_meshes/)")
+    m.add_argument("--depth", type=int, default=9, help="Poisson depth (default 9)")
+    m.add_argument("--paper", action="store_true", help="the paper's metric setting: 5 %% density filter, no trim")
+    m.set_defaults(func=_cmd_plant_mesh)
+
+    d = sub.add_parser("demo", help="the main job on the bundled plant")
+    d.add_argument("--out", default="runs/demo")
+    d.set_defaults(func=_cmd_demo)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        result = args.func(args)
+    except USER_ERRORS as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted: results written so far are kept", file=sys.stderr)
+        return 130
+    if result is not None:
+        if args.json:
+            print(json.dumps(result, indent=2))
+        else:
+            _print_table(result)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,41 @@
+"""The plant CLI end to end, and its error handling."""
+
+import json
+
+import numpy as np
+
+from scenarios.cli import main
+from sim.plantio import read_plant
+
+
+def test_generate_info_mesh(tmp_path, capsys):
+    out = tmp_path / "p.xyz"
+    assert main(["plant", "generate", "--cultivar", "B", "--stage", "1", "--seed", "2", "--voxel", "0.004", "-o", str(out)]) == 0
+    c = read_plant(out)
+    assert c.name == "p" and c.n_leaves == 9
+    capsys.readouterr()
+    assert main(["--json", "plant", "info", str(out)]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["leaves"] == 9 and info["points"] == len(c)
+    assert 0.0 <= info["hidden_leaf_fraction_r5"] <= 1.0
+    mdir = tmp_path / "m"
+    assert main(["--json", "plant", "mesh", str(out), "-o", str(mdir)]) == 0
+    s = json.loads(capsys.readouterr().out.split("\n", 1)[1])
+    assert s["leaves"] == 9 and s["meshed"] + s["fallback"] + s["unmeshable"] == 9
+    objs = sorted(mdir.glob("leaf_*.obj"))
+    assert len(objs) == 9 - s["unmeshable"]
+    assert (mdir / "meshes.csv").read_text().count("\n") == 10
+
+
+def test_ply_output(tmp_path):
+    out = tmp_path / "p.ply"
+    assert main(["plant", "generate", "--stage", "2", "-o", str(out), "--voxel", "0.005"]) == 0
+    assert read_plant(out).n_leaves > 0
+
+
+def test_bad_file_is_one_error_line(tmp_path, capsys):
+    bad = tmp_path / "bad.xyz"
+    bad.write_text("1 2 3 4 5 6 1 0\n1 2 3\n")
+    assert main(["plant", "info", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "bad.xyz:2" in err and "Traceback" not in err

@@ -1,0 +1,89 @@
+"""Per-leaf meshing: a curved synthetic leaf, degenerate leaves, double-siding, cache."""
+
+import numpy as np
+import pytest
+
+from sim import organs
+from sim.meshing import MeshParams, double_sided, mesh_leaf, mesh_leaf_cached, mesh_plant, read_obj, write_obj
+from sim.plant import PlantCloud
+
+
+def curved_leaf(seed=0):
+    """A cupped, folded leaflet 8 cm long sampled every ~1 mm, and its true area (m^2)."""
+    m = organs.leaflet(0.08, 0.06, fold_deg=15, cup=0.06, bend=-0.08, n_teeth=10, tooth_depth=0.07)
+    rng = np.random.default_rng(seed)
+    return organs.sample_surface(m, 0.001, rng), organs.mesh_area(m)
+
+
+def test_curved_leaf_mesh_hugs_points():
+    pts, area = curved_leaf()
+    m = mesh_leaf(pts)
+    assert m.method == "poisson"
+    assert m.surface_to_points_p95 < 0.003  # about 2 mm at 1 mm spacing
+    assert m.points_to_surface_p95 < 0.002
+    assert abs(m.area - area) / area < 0.15
+    assert 0 < m.n_triangles <= MeshParams().max_triangles
+
+
+def test_paper_setting_keeps_the_bubble_rim():
+    pts, area = curved_leaf()
+    hug, paper = mesh_leaf(pts), mesh_leaf(pts, MeshParams.paper())
+    assert paper.surface_to_points_p95 > hug.surface_to_points_p95
+    assert paper.area > hug.area
+
+
+def test_single_point_leaf_is_unmeshable_not_a_crash():
+    m = mesh_leaf(np.array([[0.0, 0.0, 0.0]]))
+    assert m.method == "none" and m.n_triangles == 0 and "1 point" in m.note
+    assert np.isnan(m.surface_to_points_p95)
+
+
+def test_collinear_leaf_is_unmeshable():
+    pts = np.linspace([0, 0, 0], [0.01, 0, 0], 12)
+    assert mesh_leaf(pts).method == "none"
+
+
+def test_small_leaf_falls_back_to_delaunay_sheet():
+    rng = np.random.default_rng(1)
+    pts = np.c_[rng.random((12, 2)) * 0.01, np.zeros(12)]
+    m = mesh_leaf(pts)
+    assert m.method == "delaunay" and m.n_triangles > 0
+    assert m.points_to_surface_p95 < 1e-6  # the sheet passes through its points
+
+
+def test_double_sided_reverses_each_triangle():
+    tri = np.array([[0, 1, 2], [2, 1, 3]])
+    assert double_sided(None, tri).tolist() == [[0, 1, 2], [2, 1, 3], [2, 1, 0], [3, 1, 2]]
+
+
+def test_obj_round_trip(tmp_path):
+    v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0.5]])
+    f = np.array([[0, 1, 2]])
+    rv, rf = read_obj(write_obj(tmp_path / "m.obj", v, f, two_sided=True))
+    np.testing.assert_allclose(rv, v)
+    assert rf.tolist() == [[0, 1, 2], [2, 1, 0]]
+
+
+def test_cache_reuses_meshes(tmp_path, monkeypatch):
+    pts, _ = curved_leaf(2)
+    first = mesh_leaf_cached(pts, cache_dir=tmp_path)
+    import sim.meshing as sm
+
+    def fail(*a, **k):
+        raise AssertionError("cache miss: mesh_leaf was called again")
+
+    monkeypatch.setattr(sm, "mesh_leaf", fail)
+    second = mesh_leaf_cached(pts, cache_dir=tmp_path)
+    np.testing.assert_allclose(second.vertices, first.vertices, atol=1e-6)
+    assert np.array_equal(second.triangles, first.triangles)
+    with pytest.raises(AssertionError, match="cache miss"):
+        mesh_leaf_cached(pts, MeshParams(depth=8), cache_dir=tmp_path)
+
+
+def test_mesh_plant_one_per_leaf(tmp_path):
+    a, _ = curved_leaf(3)
+    pts = np.vstack([a, [[1.0, 1.0, 1.0]]])
+    cls = np.r_[np.ones(len(a), int), 9]
+    c = PlantCloud(pts, np.zeros((len(pts), 3)), cls, np.zeros(len(pts), int))
+    meshes = mesh_plant(c, cache_dir=tmp_path)
+    assert [m.method for m in meshes] == ["poisson", "none"]

@@ -1,0 +1,167 @@
+"""LAST-Straw .xyz and PLY reading/writing, label bookkeeping and bad-file errors."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from sim.plant import PlantCloud
+from sim.plantio import PlantFileError, read_plant, read_ply, read_xyz, write_ply, write_xyz
+
+DATA = Path(__file__).resolve().parent.parent / "data"
+
+
+def test_hand_labelled_file_bookkeeping():
+    c = read_xyz(DATA / "hand_labelled.xyz")
+    assert len(c) == 7
+    np.testing.assert_allclose(c.points[1], [1.0, 0.0, 0.0])  # millimetres -> metres
+    # leaves are (class, instance) pairs of classes 1 and 9: (1,4), (1,7), (9,4)
+    assert c.leaf_keys.tolist() == [[1, 4], [1, 7], [9, 4]]
+    assert c.n_leaves == 3
+    assert c.leaf_index.tolist() == [0, 0, 1, -1, 2, 1, -1]
+    # class 9 instance 4 is a different leaf from class 1 instance 4
+    assert c.leaf_index[4] != c.leaf_index[0]
+    slices = c.leaf_slices()
+    assert [s.tolist() for s in slices] == [[0, 1], [2, 5], [4]]
+    np.testing.assert_allclose(c.leaf_points(1), [[0, 1, 0], [0.25, 0, 0]])
+    lo, hi = c.bounds()
+    np.testing.assert_allclose(lo, [-1, 0, 0])
+    np.testing.assert_allclose(hi, [1, 1, 1])
+    crop = c.crop_classes((1,))
+    assert len(crop) == 4 and crop.n_leaves == 2
+    assert c.rgb[3].tolist() == [200, 0, 0]
+
+
+def test_crlf_extra_whitespace_and_trailing_blank_lines():
+    c = read_xyz(DATA / "crlf_spaces.xyz")
+    assert len(c) == 2
+    np.testing.assert_allclose(c.points[0], [0.0015, 0.0025, 0.0035])
+    assert c.class_ids.tolist() == [1, 2]
+
+
+def test_missing_header_is_tolerated(tmp_path):
+    p = tmp_path / "noheader.xyz"
+    p.write_text("1 2 3 4 5 6 1 0\n")
+    assert read_xyz(p).n_leaves == 1
+
+
+def _cloud(n=50, seed=0):
+    rng = np.random.default_rng(seed)
+    cls = rng.choice([1, 2, 3, 9], n)
+    cls[0] = 1
+    return PlantCloud(rng.normal(size=(n, 3)) * 0.1, rng.integers(0, 256, (n, 3)), cls, rng.integers(0, 5, n), name="t")
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(1, 200), st.integers(0, 10_000))
+def test_xyz_round_trip(tmp_path_factory, n, seed):
+    c = _cloud(n, seed)
+    p = tmp_path_factory.mktemp("rt") / "c.xyz"
+    back = read_xyz(write_xyz(c, p))
+    np.testing.assert_allclose(back.points, c.points, atol=1e-9)
+    assert np.array_equal(back.rgb, c.rgb)
+    assert np.array_equal(back.class_ids, c.class_ids)
+    assert np.array_equal(back.instance_ids, c.instance_ids)
+    assert np.array_equal(back.leaf_index, c.leaf_index)
+
+
+def test_ply_round_trip_is_exact(tmp_path):
+    c = _cloud(300)
+    for binary in (True, False):
+        back = read_ply(write_ply(c, tmp_path / f"c{binary}.ply", binary=binary))
+        assert np.array_equal(back.points, c.points)
+        assert np.array_equal(back.rgb, c.rgb)
+        assert np.array_equal(back.class_ids, c.class_ids)
+        assert np.array_equal(back.instance_ids, c.instance_ids)
+
+
+def test_ply_opens_in_open3d(tmp_path):
+    import open3d as o3d
+
+    c = _cloud(100)
+    pcd = o3d.io.read_point_cloud(str(write_ply(c, tmp_path / "c.ply")))
+    np.testing.assert_allclose(np.asarray(pcd.points), c.points)
+
+
+def test_unlabelled_file_reads_unlabelled_and_writes_six_columns(tmp_path):
+    p = tmp_path / "u.xyz"
+    p.write_text("//X Y Z R G B\n1 2 3 4 5 6\n7 8 9 10 11 12\n")
+    with pytest.raises(PlantFileError, match="6 columns"):
+        read_xyz(p)
+    c = read_xyz(p, require_labels=False)
+    assert not c.labelled and c.n_leaves == 0
+    out = write_xyz(c, tmp_path / "u2.xyz")
+    assert out.read_text().splitlines()[1].count(" ") == 5
+    np.testing.assert_allclose(read_plant(out, require_labels=False).points, c.points)
+
+
+@pytest.mark.parametrize(
+    "body, line, message",
+    [
+        ("1 2 3 4 5 6 1 0\n1 2 3 4 5 6 1\n", 3, "expected 8 columns"),
+        ("1 2 3 4 5 6 1 0\n1 2 x 4 5 6 1 0\n", 3, "not a number: 'x'"),
+        ("1 2 3 4 5 6 1 0\n1 2 nan 4 5 6 1 0\n", 3, "not finite"),
+        ("1 2 3 4 5 6 1 0\n\n1 2 3 4 5 6 1 0\n1 2 inf 4 5 6 1 0\n", 5, "not finite"),
+        ("1 2 3 4 5 6 1 0\n1 2 3 4 5 6 12 0\n", 3, "unknown class code 12"),
+        ("1 2 3 4 5 6 1 0\n1 2 3 4 5 6 1.5 0\n", 3, "must be an integer"),
+        ("1 2 3 4 5 300 1 0\n", 2, "outside 0-255"),
+        ("1 2 3 4 5\n", 2, "expected 6 .* or 8"),
+    ],
+)
+def test_bad_files_name_file_and_line(tmp_path, body, line, message):
+    p = tmp_path / "bad.xyz"
+    p.write_text("//X Y Z R G B class instance\n" + body)
+    with pytest.raises(PlantFileError, match=message) as err:
+        read_xyz(p)
+    assert err.value.line == line
+    assert f"bad.xyz:{line}:" in str(err.value)
+
+
+def test_empty_and_leafless_files(tmp_path):
+    p = tmp_path / "empty.xyz"
+    p.write_text("//X Y Z R G B class instance\n\n")
+    with pytest.raises(PlantFileError, match="empty file"):
+        read_xyz(p)
+    q = tmp_path / "stems.xyz"
+    q.write_text("1 2 3 4 5 6 2 0\n")
+    with pytest.raises(PlantFileError, match="no leaf points"):
+        read_xyz(q)
+    assert len(read_xyz(q, require_leaves=False)) == 1
+    with pytest.raises(PlantFileError, match="no such file"):
+        read_xyz(tmp_path / "missing.xyz")
+    with pytest.raises(PlantFileError, match="unknown plant file type"):
+        read_plant(tmp_path / "x.las")
+
+
+def test_ply_bad_class_and_missing_labels(tmp_path):
+    c = _cloud(10)
+    p = write_ply(c, tmp_path / "c.ply")
+    import open3d as o3d
+
+    pcd = o3d.io.read_point_cloud(str(p))
+    plain = tmp_path / "plain.ply"
+    o3d.io.write_point_cloud(str(plain), pcd)
+    with pytest.raises(PlantFileError, match="no such vertex fields"):
+        read_ply(plain)
+    assert not read_ply(plain, require_labels=False).labelled
+    bad = PlantCloud(c.points, c.rgb, np.full(10, 11), c.instance_ids)
+    with pytest.raises(PlantFileError, match="unknown class code 11"):
+        read_ply(write_ply(bad, tmp_path / "bad.ply"))
+
+
+def test_failed_write_leaves_previous_file(tmp_path, monkeypatch):
+    c = _cloud(20)
+    p = write_xyz(c, tmp_path / "keep.xyz")
+    before = p.read_text()
+    import sim.plantio as pio
+
+    def boom(*a, **k):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(pio.np, "savetxt", boom)
+    with pytest.raises(OSError):
+        write_xyz(_cloud(30, 1), p)
+    assert p.read_text() == before
+    assert [x.name for x in tmp_path.iterdir()] == ["keep.xyz"]
