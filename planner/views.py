@@ -1,0 +1,191 @@
+"""Candidate viewpoints on a quarter cylinder around the plant, tour costs and budgets.
+
+Camera poses use the optical frame convention of OpenCV and Rerun (RDF):
+camera x right, y down, z forward along the viewing direction.  A pose is
+``cam_to_world``: position (3,) metres world and quaternion (4,) [x, y, z, w]
+rotating camera-frame vectors into the world frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True, eq=False)
+class View:
+    """One candidate camera pose."""
+
+    index: int
+    """Position in the candidate list (0-based)."""
+    position: np.ndarray
+    """(3,) float64 metres, world: the camera centre."""
+    quat_xyzw: np.ndarray
+    """(4,) float64 unit quaternion [x, y, z, w], camera (RDF) to world."""
+    azimuth: float
+    """Radians about the cylinder axis, from world +x."""
+    column: int
+    row: int
+
+    @property
+    def rotation(self) -> np.ndarray:
+        """(3, 3) float64 camera-to-world rotation; its third column is the viewing direction."""
+        return quat_to_matrix(self.quat_xyzw)
+
+    @property
+    def forward(self) -> np.ndarray:
+        """(3,) unit viewing direction, world."""
+        return self.rotation[:, 2]
+
+    def cam_to_world(self) -> np.ndarray:
+        """(4, 4) float64 homogeneous camera-to-world transform."""
+        t = np.eye(4)
+        t[:3, :3] = self.rotation
+        t[:3, 3] = self.position
+        return t
+
+
+@dataclass(frozen=True)
+class CylinderParams:
+    """The candidate set; defaults are the paper's (Sec. VI)."""
+
+    arc_deg: tuple[float, float] = (0.0, 90.0)
+    """Azimuth range, degrees, both ends included."""
+    n_columns: int = 3
+    """Azimuth columns."""
+    n_rows: int = 8
+    """Elevation rows, spanning the plant's Z range bottom to top."""
+    radius_factor: float = 0.6
+    """Cylinder radius = this x the larger XY extent of the plant's box."""
+    standoff: float = 0.0
+    """Extra radius added, metres."""
+    look_at: str = "centre"
+    """"centre": every camera faces the box centre; "horizontal": cameras look level at the axis."""
+    start: tuple[int, int] = (0, 0)
+    """(column, row) of the start view s1.  Default: the first column's lowest row,
+    the corner of the sector a UAV reaches first from the field aisle."""
+
+    def __post_init__(self):
+        if self.n_columns < 1 or self.n_rows < 1:
+            raise ValueError(f"n_columns and n_rows must be >= 1, got {self.n_columns} x {self.n_rows}")
+        if self.radius_factor <= 0:
+            raise ValueError(f"radius_factor must be > 0, got {self.radius_factor}")
+        if self.look_at not in ("centre", "horizontal"):
+            raise ValueError(f"look_at must be 'centre' or 'horizontal', got {self.look_at!r}")
+        c, r = self.start
+        if not (0 <= c < self.n_columns and 0 <= r < self.n_rows):
+            raise ValueError(f"start {self.start} outside the {self.n_columns} x {self.n_rows} grid")
+
+
+@dataclass(frozen=True, eq=False)
+class CandidateSet:
+    """The candidate views of one plant and the geometry they came from."""
+
+    views: tuple[View, ...]
+    centre: np.ndarray
+    """(3,) metres: the plant box centre the views face."""
+    radius: float
+    """Cylinder radius, metres."""
+    start: int
+    """Index of s1."""
+    params: CylinderParams
+
+    @property
+    def positions(self) -> np.ndarray:
+        """(M, 3) float64 metres, world."""
+        return np.array([v.position for v in self.views])
+
+    def __len__(self) -> int:
+        return len(self.views)
+
+
+def quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    """(3, 3) rotation of a unit quaternion [x, y, z, w]."""
+    x, y, z, w = np.asarray(q, dtype=np.float64) / np.linalg.norm(q)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def matrix_to_quat(r: np.ndarray) -> np.ndarray:
+    """(4,) unit quaternion [x, y, z, w] with w >= 0 of a (3, 3) rotation."""
+    m = np.asarray(r, dtype=np.float64)
+    tr = np.trace(m)
+    if tr > 0:
+        s = 2.0 * np.sqrt(tr + 1.0)
+        q = [(m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, 0.25 * s]
+    else:
+        i = int(np.argmax(np.diag(m)))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = 2.0 * np.sqrt(1.0 + m[i, i] - m[j, j] - m[k, k])
+        q = [0.0, 0.0, 0.0, (m[k, j] - m[j, k]) / s]
+        q[i] = 0.25 * s
+        q[j] = (m[j, i] + m[i, j]) / s
+        q[k] = (m[k, i] + m[i, k]) / s
+    q = np.array(q)
+    q /= np.linalg.norm(q)
+    return q if q[3] >= 0 else -q
+
+
+def look_at_rotation(position: np.ndarray, target: np.ndarray, up=(0.0, 0.0, 1.0)) -> np.ndarray:
+    """(3, 3) camera-to-world rotation (RDF) of a camera at ``position`` facing ``target``."""
+    fwd = np.asarray(target, float) - np.asarray(position, float)
+    fwd /= np.linalg.norm(fwd)
+    right = np.cross(fwd, up)
+    if np.linalg.norm(right) < 1e-9:  # looking straight up or down
+        right = np.cross(fwd, [1.0, 0.0, 0.0])
+    right /= np.linalg.norm(right)
+    down = np.cross(fwd, right)
+    return np.stack([right, down, fwd], axis=1)
+
+
+def quarter_cylinder(bounds_lo: np.ndarray, bounds_hi: np.ndarray, params: CylinderParams = CylinderParams()) -> CandidateSet:
+    """Candidate views facing the plant from a cylinder sector.
+
+    Args:
+        bounds_lo, bounds_hi: (3,) metres, the plant's axis-aligned box (plant
+            classes; the table is not part of the plant).
+
+    Views are ordered column-major: ``index = column * n_rows + row``, column 0
+    at the first azimuth, row 0 at the bottom of the plant's Z range.
+    """
+    lo, hi = np.asarray(bounds_lo, float), np.asarray(bounds_hi, float)
+    centre = 0.5 * (lo + hi)
+    radius = params.radius_factor * max(hi[0] - lo[0], hi[1] - lo[1]) + params.standoff
+    if radius <= 0:
+        raise ValueError("the plant's box has no XY extent: cannot place a cylinder around it")
+    az = np.radians(np.linspace(params.arc_deg[0], params.arc_deg[1], params.n_columns))
+    zs = np.linspace(lo[2], hi[2], params.n_rows) if params.n_rows > 1 else np.array([centre[2]])
+    views = []
+    for c, a in enumerate(az):
+        for r, z in enumerate(zs):
+            pos = np.array([centre[0] + radius * np.cos(a), centre[1] + radius * np.sin(a), z])
+            target = centre if params.look_at == "centre" else np.array([centre[0], centre[1], z])
+            rot = look_at_rotation(pos, target)
+            views.append(View(len(views), pos, matrix_to_quat(rot), float(a), c, r))
+    start = params.start[0] * params.n_rows + params.start[1]
+    return CandidateSet(tuple(views), centre, float(radius), start, params)
+
+
+def distance_matrix(positions: np.ndarray) -> np.ndarray:
+    """(M, M) float64 metres: Euclidean distances between view positions."""
+    p = np.asarray(positions, float)
+    return np.linalg.norm(p[:, None, :] - p[None, :, :], axis=-1)
+
+
+def tour_cost(dist: np.ndarray, sequence) -> float:
+    """Closed tour length, metres: s1 -> ... -> s_k -> s1 (the paper's Cost(S))."""
+    seq = list(sequence)
+    if len(seq) < 2:
+        return 0.0
+    legs = sum(dist[a, b] for a, b in zip(seq[:-1], seq[1:]))
+    return float(legs + dist[seq[-1], seq[0]])
+
+
+def budgets(radius: float) -> dict[str, float]:
+    """The paper's budgets: B1 = circumference at the cylinder radius, B2 = 2 B1, B3 = 3 B1 (metres)."""
+    b1 = 2.0 * np.pi * radius
+    return {"B1": b1, "B2": 2 * b1, "B3": 3 * b1}
