@@ -13,10 +13,11 @@ import sys
 from pathlib import Path
 
 from planner.hpr import VisibilityError
+from scenarios.config import ConfigError
 from sim.plantio import PlantFileError
 from sim.stages import N_STAGES
 
-USER_ERRORS = (PlantFileError, VisibilityError, ValueError, FileNotFoundError)
+USER_ERRORS = (PlantFileError, VisibilityError, ConfigError, ValueError, FileNotFoundError)
 
 
 def _print_table(d: dict, indent: int = 0) -> None:
@@ -54,6 +55,22 @@ def _cmd_plant_mesh(a) -> dict:
     return {k: v for k, v in s.items() if k != "leaves_detail"}
 
 
+def _cmd_offline(a) -> dict:
+    from scenarios.config import load_offline
+    from scenarios.offline import run_offline
+    from scenarios.report import write_reports
+
+    scenario = load_offline(a.scenario, a.set or [])
+    if a.plants_dir:
+        import dataclasses
+
+        scenario = dataclasses.replace(scenario, plants=dataclasses.replace(scenario.plants, plants_dir=a.plants_dir))
+    rows = run_offline(scenario, Path(a.out), progress=not a.json)
+    files = write_reports(rows, Path(a.out))
+    print(f"{len(rows)} runs in {a.out}/runs/; tables and figure in {a.out}/")
+    return {"runs": len(rows), **files}
+
+
 def _cmd_demo(a) -> dict:
     from scenarios.plant_jobs import demo
 
@@ -88,6 +105,13 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--depth", type=int, default=9, help="Poisson depth (default 9)")
     m.add_argument("--paper", action="store_true", help="the paper's metric setting: 5 %% density filter, no trim")
     m.set_defaults(func=_cmd_plant_mesh)
+
+    o = sub.add_parser("offline", help="the paper's offline experiments: plants x budgets x methods")
+    o.add_argument("scenario", help="scenario TOML, e.g. scenarios/paper.toml")
+    o.add_argument("--out", default="runs/offline", help="output folder; a rerun resumes what is there")
+    o.add_argument("--plants-dir", default=None, help="run the real LAST-Straw files in this folder")
+    o.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE", help="override a scenario value")
+    o.set_defaults(func=_cmd_offline)
 
     d = sub.add_parser("demo", help="the main job on the bundled plant")
     d.add_argument("--out", default="runs/demo")
