@@ -18,7 +18,6 @@ Receding horizon scoring (``RecedingHorizon.scoring``):
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from itertools import permutations
 from typing import Protocol
 
 import numpy as np
@@ -213,9 +212,3 @@ def plan(problem: PlanningProblem, policy: Policy, max_views: int | None = None)
     gain_name = getattr(getattr(policy, "gain", None), "name", "")
     return PlanResult(policy.name, gain_name, tuple(seq), tour_cost(problem.dist, seq), problem.budget, state, tuple(gains))
 
-
-def all_orders(views, start: int):
-    """Every visiting order of ``views`` starting at ``start`` (small sets only; for tests)."""
-    rest = [v for v in views if v != start]
-    for p in permutations(rest):
-        yield (start, *p)

@@ -24,6 +24,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from sim.meshing import MeshParams, mesh_leaf_cached, points_to_mesh_distance
+from sim.organs import sample_triangles
 
 #: Tolerances of the F1 sensitivity study, metres.
 DEFAULT_TOLERANCES = (0.001, 0.002, 0.005)
@@ -77,25 +78,32 @@ def f1_score(reconstruction, reference, tolerance: float = 0.002) -> F1Result:
     Raises:
         MetricsInputError (a ValueError): empty reference, bad shape or tolerance.
     """
+    return f1_sensitivity(reconstruction, reference, (tolerance,))[float(tolerance)]
+
+
+def f1_sensitivity(reconstruction, reference, tolerances=DEFAULT_TOLERANCES) -> dict[float, F1Result]:
+    """:func:`f1_score` at each tolerance (metres), keyed by the tolerance as given.
+
+    Nearest-neighbour distances are computed once and thresholded per tolerance.
+    """
     r = check_points(reconstruction, "reconstruction")
     g = check_points(reference, "reference")
     if len(g) == 0:
         raise MetricsInputError("reference: ground-truth cloud G is empty; F1 is undefined without reference points")
-    if not (math.isfinite(tolerance) and tolerance > 0):
-        raise MetricsInputError(f"tolerance: must be a positive distance in metres, got {tolerance!r}")
+    for tolerance in tolerances:
+        if not (math.isfinite(tolerance) and tolerance > 0):
+            raise MetricsInputError(f"tolerance: must be a positive distance in metres, got {tolerance!r}")
     if len(r) == 0:
-        return F1Result(0.0, 0.0, 0.0, float(tolerance), 0, len(g))
+        return {float(t): F1Result(0.0, 0.0, 0.0, float(t), 0, len(g)) for t in tolerances}
     d_r = cKDTree(g).query(r, k=1)[0]
     d_g = cKDTree(r).query(g, k=1)[0]
-    p = float(np.count_nonzero(d_r < tolerance)) / len(r)
-    q = float(np.count_nonzero(d_g < tolerance)) / len(g)
-    f = 2.0 * p * q / (p + q) if p + q > 0 else 0.0
-    return F1Result(p, q, f, float(tolerance), len(r), len(g))
-
-
-def f1_sensitivity(reconstruction, reference, tolerances=DEFAULT_TOLERANCES) -> dict[float, F1Result]:
-    """:func:`f1_score` at each tolerance (metres), keyed by the tolerance as given."""
-    return {float(t): f1_score(reconstruction, reference, float(t)) for t in tolerances}
+    out = {}
+    for t in tolerances:
+        p = float(np.count_nonzero(d_r < t)) / len(r)
+        q = float(np.count_nonzero(d_g < t)) / len(g)
+        f = 2.0 * p * q / (p + q) if p + q > 0 else 0.0
+        out[float(t)] = F1Result(p, q, f, float(t), len(r), len(g))
+    return out
 
 
 # ------------------------------------------------------- surface sampling
@@ -124,15 +132,10 @@ def sample_surface_with_faces(vertices: np.ndarray, triangles: np.ndarray, n: in
     Returns:
         points (n, 3) float64 metres, world; faces (n,) int64 indices into ``triangles``.
     """
-    areas, _ = triangle_areas_normals(vertices, triangles)
-    total = areas.sum()
-    if not total > 0:
-        raise MetricsInputError("mesh has no area to sample")
-    faces = rng.choice(len(areas), size=n, p=areas / total).astype(np.int64)
-    r1, r2 = np.sqrt(rng.random(n)), rng.random(n)
-    q = np.asarray(vertices, np.float64)[np.asarray(triangles, np.int64)[faces]]
-    pts = (1 - r1)[:, None] * q[:, 0] + (r1 * (1 - r2))[:, None] * q[:, 1] + (r1 * r2)[:, None] * q[:, 2]
-    return pts, faces
+    try:
+        return sample_triangles(vertices, triangles, n, rng)
+    except ValueError as exc:
+        raise MetricsInputError(str(exc)) from None
 
 
 # ---------------------------------------------------------- leaf surfaces

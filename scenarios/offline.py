@@ -25,7 +25,7 @@ from planner.policies import Greedy, PlanningProblem, RecedingHorizon, plan
 from planner.views import budgets, quarter_cylinder
 from planner.visibility import Frustum, HPRVisibility
 from scenarios.config import OfflineScenario
-from scenarios.metrics import f1_score
+from scenarios.metrics import f1_sensitivity
 from sim.atomicio import write_json_atomic
 from sim.plant import PLANT_CLASSES, PlantCloud
 
@@ -112,8 +112,10 @@ def run_plant(spec: dict, s: OfflineScenario, out_dir: str) -> list[dict]:
             t_plan = time.perf_counter() - t1
             observed = result.state.observed & leaf
             recon = model.points[observed]
-            f1 = {f"{d * 1e3:g}mm": asdict(f1_score(recon, reference, d)) for d in F1_SENSITIVITY}
-            main = f1_score(recon, reference, s.metrics.f1_tolerance)
+            tol = s.metrics.f1_tolerance
+            scores = f1_sensitivity(recon, reference, sorted(set(F1_SENSITIVITY) | {tol}))
+            f1 = {f"{d * 1e3:g}mm": asdict(scores[d]) for d in F1_SENSITIVITY}
+            main = scores[tol]
             row = {
                 "plant": spec["name"], "cultivar": spec.get("cultivar"), "stage": spec.get("stage"),
                 "budget": bname, "budget_m": bval, "method": method,

@@ -20,13 +20,14 @@ from __future__ import annotations
 
 import hashlib
 import os
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 from scipy.spatial import Delaunay, cKDTree
 
 from sim.atomicio import atomic_path
+from sim.organs import sample_triangles, triangle_areas
 
 
 @dataclass(frozen=True)
@@ -88,10 +89,7 @@ class LeafMesh:
     @property
     def area(self) -> float:
         """One-sided area, m^2."""
-        if len(self.triangles) == 0:
-            return 0.0
-        p = self.vertices[self.triangles]
-        return float(0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1).sum())
+        return float(triangle_areas(self.vertices, self.triangles).sum()) if len(self.triangles) else 0.0
 
 
 def double_sided(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
@@ -164,13 +162,7 @@ def _poisson(points: np.ndarray, params: MeshParams) -> tuple[np.ndarray, np.nda
 
 def surface_samples(vertices: np.ndarray, triangles: np.ndarray, n: int, seed: int = 0) -> np.ndarray:
     """(n, 3) points spread uniformly by area on a triangle mesh (seeded)."""
-    p = vertices[triangles]
-    a = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
-    rng = np.random.default_rng(seed)
-    t = rng.choice(len(a), size=n, p=a / a.sum())
-    r1, r2 = np.sqrt(rng.random(n)), rng.random(n)
-    q = p[t]
-    return (1 - r1)[:, None] * q[:, 0] + (r1 * (1 - r2))[:, None] * q[:, 1] + (r1 * r2)[:, None] * q[:, 2]
+    return sample_triangles(vertices, triangles, n, np.random.default_rng(seed))[0]
 
 
 def points_to_mesh_distance(points: np.ndarray, vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
@@ -297,8 +289,3 @@ def read_obj(path) -> tuple[np.ndarray, np.ndarray]:
             elif line.startswith("f "):
                 faces.append([int(x.split("/")[0]) - 1 for x in line.split()[1:4]])
     return np.array(verts, np.float64).reshape(-1, 3), np.array(faces, np.int64).reshape(-1, 3)
-
-
-def with_params(params: MeshParams, **changes) -> MeshParams:
-    """A copy of ``params`` with fields changed (validated by the dataclass)."""
-    return replace(params, **changes)

@@ -132,6 +132,26 @@ def scale(mesh: Mesh, k: float) -> Mesh:
     return mesh[0] * k, mesh[1]
 
 
+def sample_triangles(vertices: np.ndarray, triangles: np.ndarray, n: int,
+                     rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` points spread uniformly by area, and the triangle each lies on.
+
+    Returns (n, 3) float64 points in the mesh's frame and (n,) int64 triangle
+    indices.  Raises ValueError if the mesh has no area.
+    """
+    v, f = np.asarray(vertices, np.float64), np.asarray(triangles, np.int64)
+    areas = triangle_areas(v, f)
+    total = areas.sum()
+    if not total > 0:
+        raise ValueError("mesh has no area to sample")
+    faces = rng.choice(len(f), size=n, p=areas / total).astype(np.int64)
+    r1 = np.sqrt(rng.random(n))
+    r2 = rng.random(n)
+    p = v[f[faces]]
+    pts = (1 - r1)[:, None] * p[:, 0] + (r1 * (1 - r2))[:, None] * p[:, 1] + (r1 * r2)[:, None] * p[:, 2]
+    return pts, faces
+
+
 def sample_surface(mesh: Mesh, spacing: float, rng: np.random.Generator, noise: float = 0.0) -> np.ndarray:
     """(M, 3) float64 points spread uniformly by area, about one per ``spacing``^2.
 
@@ -139,17 +159,13 @@ def sample_surface(mesh: Mesh, spacing: float, rng: np.random.Generator, noise: 
     triangle's normal, as a scanner's range noise would.
     """
     v, f = mesh
-    areas = triangle_areas(v, f)
-    total = areas.sum()
+    total = triangle_areas(v, f).sum()
     n = int(rng.poisson(total / spacing**2)) if total > 0 else 0
     if n == 0:
         return np.zeros((0, 3))
-    tri = rng.choice(len(f), size=n, p=areas / total)
-    r1 = np.sqrt(rng.random(n))
-    r2 = rng.random(n)
-    p = v[f[tri]]
-    pts = (1 - r1)[:, None] * p[:, 0] + (r1 * (1 - r2))[:, None] * p[:, 1] + (r1 * r2)[:, None] * p[:, 2]
+    pts, tri = sample_triangles(v, f, n, rng)
     if noise > 0:
+        p = v[f[tri]]
         nrm = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
         nrm /= np.linalg.norm(nrm, axis=1, keepdims=True) + 1e-15
         pts += nrm * rng.normal(0.0, noise, size=(n, 1))

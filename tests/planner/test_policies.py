@@ -1,6 +1,6 @@
 """Policy invariants (property tests), receding-horizon behaviour, and the oracle against brute force."""
 
-from itertools import combinations
+from itertools import combinations, permutations
 
 import numpy as np
 import pytest
@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from planner.gains import CentroidGain, CountGain
 from planner.oracle import solve_oracle, visibility_groups
-from planner.policies import Greedy, PlanningProblem, RecedingHorizon, all_orders, plan
+from planner.policies import Greedy, PlanningProblem, RecedingHorizon, plan
 from planner.views import CandidateSet, CylinderParams, View, tour_cost
 
 
@@ -51,6 +51,13 @@ def test_no_policy_breaks_budget_repeats_or_strands(seed, m):
         cur = r.sequence[-1]
         for v in set(range(m)) - set(r.sequence):
             assert problem.dist[cur, v] + problem.dist[v, problem.start] > left - 1e-9
+
+
+def all_orders(views, start):
+    """Every visiting order of ``views`` starting at ``start``."""
+    rest = [v for v in views if v != start]
+    for p in permutations(rest):
+        yield (start, *p)
 
 
 def brute_force_best(problem):
