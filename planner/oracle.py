@@ -84,8 +84,16 @@ def _order_tour(edges: np.ndarray, start: int) -> list[int]:
     return seq
 
 
-def solve_oracle(problem: PlanningProblem, time_limit: float = 60.0, mip_rel_gap: float = 1e-4) -> tuple[PlanResult, OracleInfo]:
-    """The best closed tour within the budget (or the best found in ``time_limit`` seconds)."""
+def solve_oracle(problem: PlanningProblem, time_limit: float = 60.0, mip_rel_gap: float = 1e-4,
+                 incumbents: tuple[tuple[int, ...], ...] = ()) -> tuple[PlanResult, OracleInfo]:
+    """The best closed tour within the budget (or the best found in ``time_limit`` seconds).
+
+    ``incumbents`` are feasible tours from other planners (each starting at
+    s1).  scipy's ``milp`` takes no warm start, so when the time limit ends on
+    a tour that covers less than the best of them, that incumbent is returned
+    instead (status ``"time_limit_incumbent"``); the solver's bound still
+    holds, so the gap is recomputed against the returned tour.
+    """
     t0 = time.perf_counter()
     m, s = len(problem.candidates), problem.start
     sig, w = visibility_groups(problem)
@@ -142,17 +150,27 @@ def solve_oracle(problem: PlanningProblem, time_limit: float = 60.0, mip_rel_gap
     res = milp(c, constraints=LinearConstraint(a, lo, hi), integrality=integrality, bounds=Bounds(lb, ub),
                options={"time_limit": float(time_limit), "mip_rel_gap": float(mip_rel_gap), "disp": False})
     seconds = time.perf_counter() - t0
-    if res.x is None:
+    if res.x is None and not incumbents:
         raise RuntimeError(f"oracle MILP found no tour ({res.message})")
-    edges = res.x[oe:oe + ne].reshape(m, m)
-    seq = _order_tour(edges, s)
+    seq = [s] if res.x is None else _order_tour(res.x[oe:oe + ne].reshape(m, m), s)
     state = problem.initial_state()
     for v in seq:
         state = state.add(problem.visible[v])
     objective = float(state.covered_leaf_points())
     bound = float(-res.mip_dual_bound) if getattr(res, "mip_dual_bound", None) is not None else float("nan")
-    gap = float(res.mip_gap) if getattr(res, "mip_gap", None) is not None else float("nan")
+    gap = float(res.mip_gap) if getattr(res, "mip_gap", None) is not None and res.x is not None else float("nan")
     status = "optimal" if res.status == 0 else ("time_limit" if res.status == 1 else f"status_{res.status}")
+    for tour in incumbents:
+        tour = tuple(int(v) for v in tour)
+        if tour[0] != s or len(set(tour)) != len(tour) or tour_cost(problem.dist, tour) > problem.budget + 1e-9:
+            raise ValueError(f"incumbent {tour} is not a feasible tour from s1 = {s}")
+        alt = problem.initial_state()
+        for v in tour:
+            alt = alt.add(problem.visible[v])
+        if alt.covered_leaf_points() > objective:
+            seq, state, objective, status = list(tour), alt, float(alt.covered_leaf_points()), "time_limit_incumbent"
+    if status == "time_limit_incumbent" and np.isfinite(bound) and objective > 0:
+        gap = (bound - objective) / objective
     plan = PlanResult("oracle", "coverage", tuple(seq), tour_cost(problem.dist, seq), problem.budget, state,
                       tuple([0.0] * len(seq)))
     return plan, OracleInfo(status, objective, bound, gap, seconds, g)

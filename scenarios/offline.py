@@ -105,7 +105,9 @@ def run_plant(spec: dict, s: OfflineScenario, out_dir: str) -> list[dict]:
             t1 = time.perf_counter()
             oracle = None
             if method == "oracle":
-                result, info = solve_oracle(problem, time_limit=s.planner.oracle_time_limit)
+                # the heuristics' tours guard against a time limit that ends on a poor incumbent
+                heur = tuple(plan(problem, _policy(m, s)).sequence for m in ("attention", "cig", "rh-cig"))
+                result, info = solve_oracle(problem, time_limit=s.planner.oracle_time_limit, incumbents=heur)
                 oracle = asdict(info)
             else:
                 result = plan(problem, _policy(method, s))

@@ -139,3 +139,15 @@ def test_sequential_scoring_does_not_double_count():
     for policy in (paper, seq):
         r = plan(p, policy)
         assert set(r.sequence) == {0, 1, 3} and r.state.covered_leaf_points() == 51
+
+
+def test_oracle_never_returns_less_than_an_incumbent():
+    problem = toy_problem(7, 8, n=300)
+    greedy = plan(problem, Greedy(CountGain()))
+    # a time limit too short to find anything better than the start view alone
+    r, info = solve_oracle(problem, time_limit=1e-3, incumbents=(greedy.sequence,))
+    check_tour(problem, r)
+    assert r.state.covered_leaf_points() >= greedy.state.covered_leaf_points()
+    assert info.objective == r.state.covered_leaf_points()
+    with pytest.raises(ValueError, match="not a feasible tour"):
+        solve_oracle(problem, time_limit=5, incumbents=((problem.start, problem.start),))
