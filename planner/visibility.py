@@ -142,3 +142,78 @@ class HPRVisibility(CachedVisibility):
                 return np.zeros(0, np.int64)
             raise VisibilityError(f"view {view.index}: {exc}") from exc
         return idx[vis]
+
+
+class DepthImage(Protocol):
+    """What :class:`RenderedVisibility` reads of a rendered frame (``sim.camera.DepthFrame`` is one).
+
+    ``depth`` (H, W) float64 metres along the optical axis, NaN where nothing
+    valid was seen; ``cam_to_world`` (4, 4) RDF camera to world; pinhole
+    ``fx, fy, cx, cy`` in pixels, pixel (i, j) centred at (j + 0.5, i + 0.5).
+    """
+
+    depth: np.ndarray
+    cam_to_world: np.ndarray
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+
+
+class Renderer(Protocol):
+    """Renders a depth image at a candidate view; ``key`` identifies the scene and camera for caching."""
+
+    key: str
+
+    def render_view(self, view: View) -> DepthImage: ...
+
+
+def project_visible(points: np.ndarray, frame: DepthImage, tolerance: float) -> np.ndarray:
+    """Indices of (N, 3) world ``points`` that a rendered depth image sees.
+
+    A point is visible when it projects inside the image onto a valid pixel
+    and its depth along the optical axis is within ``tolerance`` metres of
+    the rendered depth there (points on a leaf lie up to a few mm off the
+    mesh that was rendered).
+    """
+    t = np.asarray(frame.cam_to_world)
+    cam = (np.asarray(points) - t[:3, 3]) @ t[:3, :3]  # world -> camera (RDF)
+    z = cam[:, 2]
+    h, w = frame.depth.shape
+    ok = z > 1e-6
+    u = np.full(len(z), -1.0)
+    v = np.full(len(z), -1.0)
+    u[ok] = frame.fx * cam[ok, 0] / z[ok] + frame.cx
+    v[ok] = frame.fy * cam[ok, 1] / z[ok] + frame.cy
+    j, i = np.floor(u).astype(np.int64), np.floor(v).astype(np.int64)
+    ok &= (i >= 0) & (i < h) & (j >= 0) & (j < w)
+    idx = np.flatnonzero(ok)
+    d = frame.depth[i[idx], j[idx]]
+    hit = np.isfinite(d) & (np.abs(z[idx] - d) <= tolerance)
+    return idx[hit]
+
+
+class RenderedVisibility(CachedVisibility):
+    """Visibility by rendering: a point is visible if the rendered depth at its pixel agrees with it.
+
+    Args:
+        points: (N, 3) float64 metres, world: the ground-truth cloud.
+        renderer: produces a depth image per view (injected; ``planner`` does not import ``sim``).
+        tolerance: metres of depth disagreement still called visible.
+        cache_dir: as :class:`HPRVisibility`.
+    """
+
+    def __init__(self, points: np.ndarray, renderer: Renderer, tolerance: float = 0.004,
+                 cache_dir: Path | None | bool = None, plant_key: str | None = None):
+        self.points = np.asarray(points, np.float64)
+        self.renderer = renderer
+        self.tolerance = float(tolerance)
+        if self.tolerance <= 0:
+            raise VisibilityError(f"tolerance must be > 0, got {tolerance}")
+        super().__init__(plant_key or points_digest(self.points), cache_dir)
+
+    def params_key(self) -> str:
+        return f"render-v1 tol={self.tolerance!r} renderer={self.renderer.key}"
+
+    def compute(self, view: View) -> np.ndarray:
+        return project_visible(self.points, self.renderer.render_view(view), self.tolerance)

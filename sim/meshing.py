@@ -289,3 +289,26 @@ def read_obj(path) -> tuple[np.ndarray, np.ndarray]:
             elif line.startswith("f "):
                 faces.append([int(x.split("/")[0]) - 1 for x in line.split()[1:4]])
     return np.array(verts, np.float64).reshape(-1, 3), np.array(faces, np.int64).reshape(-1, 3)
+
+
+def blob_mesh(points: np.ndarray, voxel: float = 0.003, radius: float = 0.0018) -> tuple[np.ndarray, np.ndarray]:
+    """A closed stand-in surface for a thin or small organ: an octahedron at each occupied voxel.
+
+    Poisson is slow and unreliable on 3 mm stems; for rendering and collision
+    an organ only has to occupy the right space.  Returns vertices (6 V, 3)
+    float64 metres and triangles (8 V, 3) int64 (outward winding), V the
+    number of occupied ``voxel``-sized cells, each octahedron of ``radius``
+    metres at its cell's point centroid.
+    """
+    pts = np.asarray(points, np.float64)
+    if len(pts) == 0:
+        return np.zeros((0, 3)), np.zeros((0, 3), np.int64)
+    _, inv = np.unique(np.floor(pts / voxel).astype(np.int64), axis=0, return_inverse=True)
+    inv = inv.reshape(-1)
+    cnt = np.bincount(inv).astype(np.float64)
+    centres = np.stack([np.bincount(inv, pts[:, j]) for j in range(3)], 1) / cnt[:, None]
+    axes = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], np.float64) * radius
+    faces = np.array([[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]], np.int64)
+    verts = (centres[:, None, :] + axes[None]).reshape(-1, 3)
+    tris = (faces[None] + 6 * np.arange(len(centres))[:, None, None]).reshape(-1, 3)
+    return verts, tris

@@ -1,0 +1,162 @@
+"""The pybullet world: ground, the plant as static mesh bodies, and a place for the vehicle.
+
+:class:`SimWorld` owns exactly one pybullet client and passes its
+``physicsClientId`` on every call; it is a context manager that always
+disconnects.  The plant is loaded as one static body per leaf (double-sided
+OBJ, concave triangle-mesh collision) plus one body per other organ (stems,
+crown, flowers, berries), all meshed from the labelled cloud by
+:mod:`sim.meshing`.  ``body_leaf`` maps a body uid to its dense leaf index
+(-1 for organs that are not leaves), which is how segmentation pixels are
+labelled.  The vehicle body is added later by the flight layer through
+:meth:`SimWorld.add_body`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from sim.meshing import LeafMesh, MeshParams, blob_mesh, default_cache_dir, mesh_leaf_cached, write_obj
+from sim.plant import LEAF_CLASSES, PLANT_CLASSES, TABLE, PlantCloud
+
+
+@dataclass(frozen=True)
+class WorldParams:
+    """How the world is built."""
+
+    gui: bool = False
+    """Open pybullet's GUI instead of DIRECT (needs a display)."""
+    gravity: float = 9.81
+    """m/s^2, along -z."""
+    timestep: float = 1.0 / 240.0
+    """Physics step, seconds."""
+    ground: bool = True
+    """A ground plane at the table height (or the plant's lowest point)."""
+    mesh: MeshParams = field(default_factory=MeshParams)
+    organ_min_points: int = 12
+    """Non-leaf organs with fewer points are left out of the world (too small to occlude)."""
+    organ_voxel: float = 0.003
+    """Non-leaf organs (stems, crown, flowers, berries) are built of octahedra on this voxel grid, metres."""
+
+
+@dataclass(frozen=True, eq=False)
+class PlantBodies:
+    """What the world holds of the plant.
+
+    Attributes:
+        body_leaf: body uid -> dense leaf index (-1: a non-leaf organ).
+        body_organ: body uid -> (class, instance) of the organ.
+        leaf_meshes: the render mesh of each leaf, in dense leaf order.
+        ground_z: height of the ground plane, metres (NaN if none).
+    """
+
+    body_leaf: dict[int, int]
+    body_organ: dict[int, tuple[int, int]]
+    leaf_meshes: tuple[LeafMesh, ...]
+    ground_z: float
+
+
+class SimWorld:
+    """One pybullet client and the bodies in it.  Use as ``with SimWorld(...) as w:``."""
+
+    def __init__(self, params: WorldParams = WorldParams()):
+        import pybullet as pb
+
+        self.pb = pb
+        self.params = params
+        self.client = pb.connect(pb.GUI if params.gui else pb.DIRECT)
+        if self.client < 0:
+            raise RuntimeError("pybullet could not connect" + (" a GUI (is there a display?)" if params.gui else ""))
+        pb.setGravity(0, 0, -params.gravity, physicsClientId=self.client)
+        pb.setTimeStep(params.timestep, physicsClientId=self.client)
+        self.plant: PlantBodies | None = None
+        self.ground_uid: int | None = None
+        self.vehicle_uid: int | None = None  # set by the flight layer
+
+    # ---------------------------------------------------------------- lifetime
+    def close(self) -> None:
+        if self.client is not None and self.client >= 0:
+            try:
+                self.pb.disconnect(physicsClientId=self.client)
+            finally:
+                self.client = None
+
+    def __enter__(self) -> "SimWorld":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # ------------------------------------------------------------------ bodies
+    def add_ground(self, z: float) -> int:
+        """A static plane at height ``z`` metres; returns its uid."""
+        pb, c = self.pb, self.client
+        col = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=c)
+        vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=[2.0, 2.0, 0.0005], rgbaColor=[0.55, 0.55, 0.53, 1],
+                                   physicsClientId=c)
+        self.ground_uid = pb.createMultiBody(0, col, vis, basePosition=[0, 0, z - 0.0005], physicsClientId=c)
+        return self.ground_uid
+
+    def add_mesh_body(self, obj_path: Path, rgba=(0.3, 0.6, 0.2, 1.0)) -> int:
+        """A static body from an OBJ file (world coordinates), concave collision; returns its uid."""
+        pb, c = self.pb, self.client
+        vis = pb.createVisualShape(pb.GEOM_MESH, fileName=str(obj_path), rgbaColor=list(rgba), physicsClientId=c)
+        col = pb.createCollisionShape(pb.GEOM_MESH, fileName=str(obj_path), flags=pb.GEOM_FORCE_CONCAVE_TRIMESH,
+                                      physicsClientId=c)
+        if vis < 0 or col < 0:
+            raise RuntimeError(f"pybullet could not load mesh {obj_path}")
+        return pb.createMultiBody(0, col, vis, basePosition=[0, 0, 0], physicsClientId=c)
+
+    def add_body(self, uid_factory) -> int:
+        """Add a body built by ``uid_factory(pb, client) -> uid`` (the vehicle's hook)."""
+        return int(uid_factory(self.pb, self.client))
+
+    def load_plant(self, cloud: PlantCloud, cache_dir: Path | None = None, progress: bool = False) -> PlantBodies:
+        """Mesh and load every leaf and organ of ``cloud``; returns (and keeps) the body map."""
+        cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+        obj_dir = cache / "bodies"
+        mp = self.params.mesh
+        body_leaf, body_organ, meshes = {}, {}, []
+        organs = []
+        for k, idx in enumerate(cloud.leaf_slices()):
+            cls, inst = (int(x) for x in cloud.leaf_keys[k])
+            organs.append((k, cls, inst, cloud.points[idx]))
+        other = np.isin(cloud.class_ids, PLANT_CLASSES) & ~np.isin(cloud.class_ids, LEAF_CLASSES)
+        keys = np.unique(np.stack([cloud.class_ids[other], cloud.instance_ids[other]], 1), axis=0)
+        for cls, inst in keys:
+            pts = cloud.points[other & (cloud.class_ids == cls) & (cloud.instance_ids == inst)]
+            if len(pts) >= self.params.organ_min_points:
+                organs.append((-1, int(cls), int(inst), pts))
+        it = organs
+        if progress:
+            from tqdm import tqdm
+
+            it = tqdm(organs, desc=f"loading {cloud.name}", unit="organ")
+        for leaf, cls, inst, pts in it:
+            if leaf >= 0:
+                m = mesh_leaf_cached(pts, mp, cache)
+                meshes.append(m)
+                if m.method == "none":
+                    continue
+                v, f, two_sided = m.vertices, m.triangles, True
+            else:
+                v, f = blob_mesh(pts, self.params.organ_voxel, 0.6 * self.params.organ_voxel)
+                two_sided = False
+            h = hashlib.sha1(v.tobytes() + f.tobytes()).hexdigest()[:20]
+            path = obj_dir / f"{h}.obj"
+            if not path.exists():
+                write_obj(path, v, f, two_sided=two_sided)
+            rgba = (0.25, 0.55, 0.2, 1.0) if leaf >= 0 else (0.45, 0.4, 0.25, 1.0)
+            uid = self.add_mesh_body(path, rgba)
+            body_leaf[uid] = leaf
+            body_organ[uid] = (cls, inst)
+        ground_z = float("nan")
+        if self.params.ground:
+            table = cloud.points[cloud.class_ids == TABLE]
+            ground_z = float(np.median(table[:, 2])) if len(table) else float(cloud.points[:, 2].min())
+            self.add_ground(ground_z)
+        self.plant = PlantBodies(body_leaf, body_organ, tuple(meshes), ground_z)
+        return self.plant

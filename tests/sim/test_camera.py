@@ -1,0 +1,106 @@
+"""The depth camera against geometry with known answers: planes, a sphere, two labelled leaves."""
+
+import numpy as np
+import pytest
+
+from planner.views import look_at_rotation
+from sim import organs
+from sim.camera import Intrinsics, NoiseModel, render
+from sim.meshing import write_obj
+from sim.world import SimWorld
+
+
+def pose(pos, target=(0, 0, 0), roll=False):
+    pos = np.asarray(pos, float)
+    t = np.eye(4)
+    r = look_at_rotation(pos, np.asarray(target, float))
+    if roll:
+        r = r @ np.array([[0, -1, 0], [1, 0, 0], [0, 0, 1.0]])
+    t[:3, :3], t[:3, 3] = r, pos
+    return t
+
+
+def test_intrinsics_from_fov():
+    k = Intrinsics.d405()
+    assert (k.width, k.height) == (424, 240)
+    assert k.fx == pytest.approx(212 / np.tan(np.radians(43.5)))
+    assert k.fy == pytest.approx(120 / np.tan(np.radians(29)))
+    with pytest.raises(ValueError):
+        Intrinsics(10, 10, 5, 5, 5, 5, near=0.5, far=0.1)
+
+
+@pytest.mark.parametrize("pos, roll", [((0, 0, 0.3), False), ((0, -0.2, 0.25), False), ((0.2, 0.05, 0.25), True)])
+@pytest.mark.parametrize("k", [Intrinsics.d405(), Intrinsics(200, 120, 150.0, 140.0, 90.3, 66.7)])
+def test_plane_depth_and_back_projection_sub_millimetre(pos, roll, k):
+    with SimWorld() as w:
+        w.add_ground(0.0)
+        t = pose(pos, roll=roll)
+        f = render(w, t, k)
+    assert f.valid.mean() > 0.5  # the rest of the plane lies beyond the 0.5 m range
+    p, _ = f.points_world()
+    assert np.abs(p[:, 2]).max() < 1e-4  # every back-projected point on the plane z = 0
+    if pos == (0, 0, 0.3):
+        assert np.nanmax(np.abs(f.depth - 0.3)) < 1e-4
+
+
+def test_sphere_at_known_distance(tmp_path):
+    r, centre = 0.05, np.array([0.0, 0.0, 0.2])
+    v, tri = organs.ellipsoid((r, r, r), nu=96, nv=192)
+    path = write_obj(tmp_path / "sphere.obj", v + centre, tri, two_sided=True)
+    with SimWorld() as w:
+        w.add_mesh_body(path)
+        f = render(w, pose([0.3, 0, 0.2], centre))
+    p, _ = f.points_world()
+    assert len(p) > 1000
+    assert np.abs(np.linalg.norm(p - centre, axis=1) - r).max() < 5e-4  # facets: < 0.1 mm sag
+    assert np.nanmin(f.depth) == pytest.approx(0.3 - r, abs=5e-4)
+
+
+def test_segmentation_labels_match_the_leaf_hit(tmp_path):
+    from sim.plant import PlantCloud
+
+    # two flat square "leaves" side by side at z = 0.1, and a stem point cluster
+    g = np.linspace(0, 0.04, 41)
+    sq = np.array([[x, y, 0.1] for x in g for y in g])
+    pts = np.vstack([sq + [-0.05, -0.02, 0], sq + [0.01, -0.02, 0.02]])
+    cls = np.ones(len(pts), int)
+    inst = np.r_[np.zeros(len(sq), int), np.full(len(sq), 3)]
+    cloud = PlantCloud(pts, np.zeros((len(pts), 3)), cls, inst)
+    from sim.world import WorldParams
+
+    with SimWorld(WorldParams(ground=False)) as w:
+        w.load_plant(cloud, cache_dir=tmp_path)
+        assert sorted(w.plant.body_leaf.values()) == [0, 1]
+        f = render(w, pose([0.0, 0.0, 0.35], [0, 0, 0.1]))
+    p, leaf = f.points_world()
+    assert set(np.unique(leaf)) == {0, 1}  # no ground: only the two leaves are hit
+    assert min(np.sum(leaf == 0), np.sum(leaf == 1)) > 500
+    # each labelled pixel lies on its own leaf's plane and within its square
+    assert np.abs(p[leaf == 0, 2] - 0.10).max() < 2e-3 and np.all(p[leaf == 0, 0] < -0.005)
+    assert np.abs(p[leaf == 1, 2] - 0.12).max() < 2e-3 and np.all(p[leaf == 1, 0] > 0.005)
+
+
+def test_noise_is_seeded_and_grows_with_depth():
+    with SimWorld() as w:
+        w.add_ground(0.0)
+        clean = [render(w, pose([0, 0, z])) for z in (0.15, 0.45)]
+        noisy = [render(w, pose([0, 0, z]), noise=NoiseModel(), rng=np.random.default_rng(5)) for z in (0.15, 0.45)]
+        again = render(w, pose([0, 0, 0.45]), noise=NoiseModel(), rng=np.random.default_rng(5))
+    err = [np.nanstd(n.depth - c.depth) for n, c in zip(noisy, clean)]
+    assert err[1] / err[0] == pytest.approx((0.45 / 0.15) ** 2, rel=0.15)
+    assert np.array_equal(np.isnan(again.depth), np.isnan(noisy[1].depth))
+    assert np.allclose(again.depth, noisy[1].depth, equal_nan=True)
+    assert 0.95 < noisy[1].valid.mean() / clean[1].valid.mean() < 0.999  # ~1 % random dropout
+    with pytest.raises(ValueError, match="Generator"):
+        with SimWorld() as w:
+            render(w, pose([0, 0, 0.3]), noise=NoiseModel())
+
+
+def test_world_always_disconnects():
+    import pybullet as pb
+
+    with pytest.raises(RuntimeError):
+        with SimWorld() as w:
+            cid = w.client
+            raise RuntimeError("boom")
+    assert not pb.isConnected(physicsClientId=cid)
