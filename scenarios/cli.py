@@ -71,6 +71,28 @@ def _cmd_offline(a) -> dict:
     return {"runs": len(rows), **files}
 
 
+def _cmd_validate(a) -> dict:
+    from scenarios.validate_visibility import validate_plant
+    from sim.plantio import read_plant
+
+    out = Path(a.out or f"runs/validate/{Path(a.plant).stem}")
+    s = validate_plant(read_plant(a.plant), out, hpr_radius=a.radius, tolerance=a.tolerance,
+                       rrd=Path(a.rrd) if a.rrd else None, planner_effect=not a.no_planner, progress=not a.json)
+    if not a.json:
+        print(f"{'view':>4} {'IoU':>6} {'prec':>6} {'recall':>6} {'IoU(frustum)':>12}")
+        import csv
+
+        with open(out / "views.csv") as fh:
+            for r in csv.DictReader(fh):
+                print(f"{r['view']:>4} {float(r['iou']):6.3f} {float(r['precision']):6.3f} {float(r['recall']):6.3f} "
+                      f"{float(r['iou_frustum']):12.3f}")
+    print(f"wrote {out}/views.csv, leaves.csv, validation.json" + (f"; recording {a.rrd} (open with: rerun {a.rrd})" if a.rrd else ""))
+    return {k: v for k, v in s.items() if k not in ("radius_sweep", "planner_effect", "intrinsics")} | {
+        "radius_sweep": {str(r["radius"]): round(r["mean_iou"], 4) for r in s["radius_sweep"]},
+        "planner_effect": [{k: r[k] for k in ("budget", "same_sequence", "f1_hpr_planned", "f1_render_planned")}
+                           for r in s["planner_effect"]]}
+
+
 def _cmd_demo(a) -> dict:
     from scenarios.plant_jobs import demo
 
@@ -112,6 +134,15 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("--plants-dir", default=None, help="run the real LAST-Straw files in this folder")
     o.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE", help="override a scenario value")
     o.set_defaults(func=_cmd_offline)
+
+    v = sub.add_parser("validate-visibility", help="HPR against the rendered depth camera, per view and leaf")
+    v.add_argument("plant", help="plant file (.xyz or .ply)")
+    v.add_argument("--out", default=None, help="output folder (default runs/validate/PLANT)")
+    v.add_argument("--rrd", default=None, help="write a Rerun recording here")
+    v.add_argument("--radius", type=float, default=50.0, help="HPR radius, metres (the paper's 50)")
+    v.add_argument("--tolerance", type=float, default=0.004, help="depth agreement tolerance, metres")
+    v.add_argument("--no-planner", action="store_true", help="skip the planner-effect comparison")
+    v.set_defaults(func=_cmd_validate)
 
     d = sub.add_parser("demo", help="the main job on the bundled plant")
     d.add_argument("--out", default="runs/demo")
