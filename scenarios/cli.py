@@ -60,7 +60,10 @@ def _cmd_offline(a) -> dict:
     from scenarios.offline import run_offline
     from scenarios.report import write_reports
 
-    scenario = load_offline(a.scenario, a.set or [])
+    overrides = list(a.set or [])
+    if a.visibility:
+        overrides.append(f'visibility.model="{a.visibility}"')
+    scenario = load_offline(a.scenario, overrides)
     if a.plants_dir:
         import dataclasses
 
@@ -132,6 +135,8 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("scenario", help="scenario TOML, e.g. scenarios/paper.toml")
     o.add_argument("--out", default="runs/offline", help="output folder; a rerun resumes what is there")
     o.add_argument("--plants-dir", default=None, help="run the real LAST-Straw files in this folder")
+    o.add_argument("--visibility", choices=["hpr", "render"], default=None,
+                   help="visibility model the planner predicts with (default: the scenario's, hpr)")
     o.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE", help="override a scenario value")
     o.set_defaults(func=_cmd_offline)
 

@@ -41,10 +41,13 @@ class PlantsSection:
 @dataclass(frozen=True)
 class VisibilitySection:
     model: str = "hpr"
+    """"hpr" (the paper's) or "render" (the simulated depth camera, RealSense D405-like)."""
     radius: float = 50.0
     """HPR radius, metres (the paper's 50)."""
     frustum: bool = False
     """Cull to the camera frustum before HPR (off in the paper)."""
+    tolerance: float = 0.004
+    """Rendered visibility: depth agreement that still counts as seen, metres."""
 
 
 @dataclass(frozen=True)
@@ -127,8 +130,8 @@ def _check(s: OfflineScenario, src: str) -> OfflineScenario:
         raise ConfigError(f"{src} [planner]: 'scoring' must be 'paper' or 'sequential', got {s.planner.scoring!r}")
     if s.planner.window < 1:
         raise ConfigError(f"{src} [planner]: 'window' must be >= 1")
-    if s.visibility.model != "hpr":
-        raise ConfigError(f"{src} [visibility]: 'model' must be 'hpr' offline (rendered visibility needs the simulated camera)")
+    if s.visibility.model not in ("hpr", "render"):
+        raise ConfigError(f"{src} [visibility]: 'model' must be 'hpr' or 'render', got {s.visibility.model!r}")
     if s.visibility.radius <= 0:
         raise ConfigError(f"{src} [visibility]: 'radius' must be > 0")
     bad = [c for c in s.plants.cultivars if c not in ("A", "B")]

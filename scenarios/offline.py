@@ -45,18 +45,40 @@ def plant_specs(s: OfflineScenario) -> list[dict]:
             for c in s.plants.cultivars for k in s.plants.stages]
 
 
-def load_model(spec: dict, voxel: float) -> PlantCloud:
-    """The plant model the planner sees: plant classes only, voxel-downsampled."""
+def load_cloud(spec: dict) -> PlantCloud:
+    """The full labelled cloud of a plant spec (file or generator)."""
     if "file" in spec:
         from sim.plantio import read_plant
 
-        cloud = read_plant(spec["file"])
-    else:
-        from sim.plantgen import generate_plant
+        return read_plant(spec["file"])
+    from sim.plantgen import generate_plant
 
-        cloud = generate_plant(spec["cultivar"], spec["stage"], spec["seed"]).cloud
+    return generate_plant(spec["cultivar"], spec["stage"], spec["seed"]).cloud
+
+
+def model_of(cloud: PlantCloud, voxel: float) -> PlantCloud:
+    """The plant model the planner sees: plant classes only, voxel-downsampled."""
     cloud = cloud.crop_classes(PLANT_CLASSES)
     return cloud.voxel_downsample(voxel) if voxel else cloud
+
+
+def visible_sets(cloud: PlantCloud, model: PlantCloud, cands, s: OfflineScenario) -> tuple:
+    """Per candidate view, the model points the scenario's visibility model sees."""
+    if s.visibility.model == "hpr":
+        vis = HPRVisibility(model.points, s.visibility.radius, Frustum() if s.visibility.frustum else None,
+                            plant_key=model.digest())
+        return tuple(vis.visible(v) for v in cands.views)
+    from planner.visibility import RenderedVisibility
+    from scenarios.rendering import WorldRenderer
+    from sim.camera import Intrinsics
+    from sim.plant import TABLE
+    from sim.world import SimWorld
+
+    with SimWorld() as world:
+        world.load_plant(cloud.crop_classes(PLANT_CLASSES + (TABLE,)))
+        vis = RenderedVisibility(model.points, WorldRenderer(world, Intrinsics.d405(), model.digest()),
+                                 s.visibility.tolerance, plant_key=model.digest())
+        return tuple(vis.visible(v) for v in cands.views)
 
 
 def run_path(out_dir: Path, plant: str, budget: str, method: str) -> Path:
@@ -81,12 +103,10 @@ def run_plant(spec: dict, s: OfflineScenario, out_dir: str) -> list[dict]:
     if not pending:
         return []
     t0 = time.perf_counter()
-    model = load_model(spec, s.plants.voxel)
-    lo, hi = model.bounds()
-    cands = quarter_cylinder(lo, hi, s.views)
-    vis_model = HPRVisibility(model.points, s.visibility.radius, Frustum() if s.visibility.frustum else None,
-                              plant_key=model.digest())
-    visible = tuple(vis_model.visible(v) for v in cands.views)
+    cloud = load_cloud(spec)
+    model = model_of(cloud, s.plants.voxel)
+    cands = quarter_cylinder(*model.bounds(), s.views)
+    visible = visible_sets(cloud, model, cands, s)
     t_vis = time.perf_counter() - t0
     leaf = model.leaf_index >= 0
     seen_any = np.zeros(len(model), bool)

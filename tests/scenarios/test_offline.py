@@ -52,7 +52,7 @@ def test_sweep_outputs_resume_and_determinism(tmp_path):
     ({"plants": {"stages": [0]}}, "stage 0 outside"),
     ({"views": {"n_rows": 0}}, r"\[views\]: n_columns and n_rows"),
     ({"extra": {}}, r"unknown section \[extra\]"),
-    ({"visibility": {"model": "render"}}, "'model' must be 'hpr'"),
+    ({"visibility": {"model": "raytrace"}}, "'model' must be 'hpr' or 'render'"),
 ])
 def test_bad_scenarios_name_the_key(data, message):
     with pytest.raises(ConfigError, match=message):
@@ -65,3 +65,11 @@ def test_paper_preset_loads_with_overrides(tmp_path):
     assert s.views.n_columns * s.views.n_rows == 24 and s.visibility.radius == 50.0
     with pytest.raises(ConfigError, match="no such scenario"):
         load_offline(tmp_path / "missing.toml")
+
+
+def test_rendered_visibility_sweep(tmp_path):
+    s = parse_offline({**SMALL, "visibility": {"model": "render"}, "planner": {"budgets": ["B1"], "methods": ["rh-cig"]}})
+    rows = run_offline(s, tmp_path, progress=False)
+    assert len(rows) == 1 and rows[0]["tour_length_m"] <= rows[0]["budget_m"] + 1e-9
+    hpr = run_offline(parse_offline({**SMALL, "planner": {"budgets": ["B1"], "methods": ["rh-cig"]}}), tmp_path / "h", progress=False)
+    assert rows[0]["reference_points"] != hpr[0]["reference_points"]  # a different G: what the camera sees
