@@ -96,11 +96,19 @@ def _cmd_validate(a) -> dict:
                            for r in s["planner_effect"]]}
 
 
+def _cmd_visibility_sweep(a) -> dict:
+    from scenarios.visibility_sweep import run_sweep, write_sweep_report
+
+    rows = run_sweep(Path(a.out), tuple(a.cultivars), tuple(a.stages), a.seed, progress=not a.json)
+    return {"plants": len(rows), **write_sweep_report(rows, Path(a.out))}
+
+
 def _cmd_demo(a) -> dict:
     from scenarios.plant_jobs import demo
 
     s = demo(Path(a.out))
-    print(f"demo outputs in {a.out}/ (summary.json, meshes/)")
+    print(f"demo outputs in {a.out}/ (summary.json, meshes/, validation/)")
+    print(f"Rerun recording: {a.out}/validation.rrd  (open it with: rerun {a.out}/validation.rrd)")
     return s
 
 
@@ -148,6 +156,13 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--tolerance", type=float, default=0.004, help="depth agreement tolerance, metres")
     v.add_argument("--no-planner", action="store_true", help="skip the planner-effect comparison")
     v.set_defaults(func=_cmd_validate)
+
+    vs = sub.add_parser("visibility-sweep", help="validate-visibility over cultivars and stages: table and plot")
+    vs.add_argument("--out", default="runs/visibility_sweep")
+    vs.add_argument("--cultivars", nargs="+", default=["A", "B"], choices=["A", "B"])
+    vs.add_argument("--stages", nargs="+", type=int, default=list(range(1, 15)))
+    vs.add_argument("--seed", type=int, default=0)
+    vs.set_defaults(func=_cmd_visibility_sweep)
 
     d = sub.add_parser("demo", help="the main job on the bundled plant")
     d.add_argument("--out", default="runs/demo")

@@ -106,11 +106,19 @@ def mesh(path: Path, out_dir: Path, params: MeshParams = MeshParams(), progress:
 
 
 def demo(out_dir: Path, plant_path: Path = BUNDLED_PLANT) -> dict:
-    """The main job on the bundled plant, as far as the plant layer goes: load, describe, mesh."""
+    """The main job on the bundled plant as far as it goes today: describe, mesh, and validate
+    HPR against the rendered camera (with a Rerun recording)."""
+    from scenarios.validate_visibility import validate_plant
+
     out_dir = Path(out_dir)
     t0 = time.perf_counter()
     summary = {"plant": info(plant_path)}
     summary["meshes"] = {k: v for k, v in mesh(plant_path, out_dir / "meshes").items() if k != "leaves_detail"}
+    rrd = out_dir / "validation.rrd"
+    v = validate_plant(read_plant(plant_path), out_dir / "validation", rrd=rrd)
+    summary["visibility"] = {k: v[k] for k in ("mean_iou", "mean_precision", "mean_recall", "mean_iou_frustum",
+                                               "best_radius", "ms_per_view_render", "ms_per_view_hpr")}
+    summary["recording"] = f"{rrd} (open with: rerun {rrd})"
     summary["seconds"] = round(time.perf_counter() - t0, 2)
     write_json_atomic(out_dir / "summary.json", summary)
     return summary

@@ -90,8 +90,9 @@ def validate_plant(cloud: PlantCloud, out_dir, intrinsics: Intrinsics = Intrinsi
     with SimWorld() as world:
         world.load_plant(cloud.crop_classes(PLANT_CLASSES + (8,)), progress=progress)
         renderer = WorldRenderer(world, intrinsics, key)
-        rend_model = RenderedVisibility(model.points, renderer, tolerance, plant_key=key)
-        hpr_model = HPRVisibility(model.points, hpr_radius, plant_key=key)
+        # no cache for the two timed models: the ms per view reported are real computations
+        rend_model = RenderedVisibility(model.points, renderer, tolerance, cache_dir=False, plant_key=key)
+        hpr_model = HPRVisibility(model.points, hpr_radius, cache_dir=False, plant_key=key)
         hpr_cull = HPRVisibility(model.points, hpr_radius, frustum, plant_key=key)
         views = cands.views
         it = views
