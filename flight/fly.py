@@ -1,0 +1,145 @@
+"""Flying legs in the physics simulation: controller in the loop, contacts checked every step.
+
+:func:`fly` steps pybullet at the world's rate, feeds the controller the
+reference sampled from each Ruckig leg, holds the final reference until the
+vehicle has settled (position and speed within tolerance for a dwell time),
+and stops with a status: ``OK``, ``COLLISION`` (and what was hit),
+``DIVERGED`` (too far from the reference or tipped over) or ``TIMEOUT``
+(never settled).  The flown length is the integral of the body's speed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from flight.control import Controller, Reference, quat_to_rot
+from flight.trajectory import Leg
+
+OK, COLLISION, DIVERGED, TIMEOUT = "OK", "COLLISION", "DIVERGED", "TIMEOUT"
+
+
+@dataclass(frozen=True)
+class FlyParams:
+    settle_position: float = 0.01
+    """Metres from the final reference."""
+    settle_speed: float = 0.03
+    """m/s."""
+    dwell: float = 0.25
+    """Seconds both must hold before the camera may capture."""
+    settle_timeout: float = 6.0
+    """Seconds after a leg's end before TIMEOUT."""
+    diverge_distance: float = 0.3
+    """Metres of tracking error that count as DIVERGED."""
+    max_tilt_deg: float = 70.0
+
+
+@dataclass(frozen=True, eq=False)
+class LegReport:
+    """Per leg: reference length vs flown length (m), its duration and settling time (s)."""
+
+    planned_length: float
+    flown_length: float
+    duration: float
+    settle_time: float
+    max_tracking_error: float
+
+
+@dataclass(frozen=True, eq=False)
+class FlightLog:
+    """Everything recorded while flying.
+
+    Arrays, one row per physics step (world ENU, SI): ``t`` (K,), ``position``
+    (K, 3), ``velocity`` (K, 3), ``quat_xyzw`` (K, 4), ``rotor_speeds`` (K, 4)
+    rad/s, ``reference`` (K, 3), ``tracking_error`` (K,) m, ``leg`` (K,) int.
+    """
+
+    status: str
+    hit: str
+    t: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    quat_xyzw: np.ndarray
+    rotor_speeds: np.ndarray
+    reference: np.ndarray
+    tracking_error: np.ndarray
+    leg: np.ndarray
+    legs: tuple[LegReport, ...] = field(default=())
+
+    @property
+    def planned_length(self) -> float:
+        return float(sum(r.planned_length for r in self.legs))
+
+    @property
+    def flown_length(self) -> float:
+        return float(sum(r.flown_length for r in self.legs))
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1] - self.t[0]) if len(self.t) else 0.0
+
+
+def _describe_hit(world, uid: int) -> str:
+    if uid == getattr(world, "ground_uid", None):
+        return "ground"
+    plant = getattr(world, "plant", None)
+    if plant is not None and uid in plant.body_organ:
+        cls, inst = plant.body_organ[uid]
+        leaf = plant.body_leaf.get(uid, -1)
+        return f"leaf {leaf} (class {cls}, instance {inst})" if leaf >= 0 else f"organ class {cls} instance {inst}"
+    return f"body {uid}"
+
+
+def fly(world, vehicle, legs: list[Leg], controller: Controller, params: FlyParams = FlyParams(),
+        t0: float = 0.0, settle_after: set[int] | None = None) -> FlightLog:
+    """Fly ``legs`` in order; settle after the legs in ``settle_after`` (default: every leg)."""
+    pb, c = world.pb, world.client
+    dt = world.params.timestep
+    rows = {k: [] for k in ("t", "p", "v", "q", "w", "ref", "err", "leg")}
+    reports, status, hit = [], OK, ""
+    t = t0
+    cos_tilt = np.cos(np.radians(params.max_tilt_deg))
+    for li, leg in enumerate(legs):
+        settle = settle_after is None or li in settle_after
+        flown, max_err, t_leg = 0.0, 0.0, 0.0
+        steady, settle_time = 0.0, float("nan")
+        while True:
+            p_ref, v_ref, a_ref, yaw, yaw_rate, pitch = leg.at(t_leg)
+            s = vehicle.state()
+            rot = quat_to_rot(s.quat_xyzw)
+            err = float(np.linalg.norm(s.position - p_ref))
+            speed = float(np.linalg.norm(s.velocity))
+            for key, val in zip(rows, (t, s.position, s.velocity, s.quat_xyzw, s.rotor_speeds, p_ref, err, li)):
+                rows[key].append(val)
+            max_err = max(max_err, err)
+            if err > params.diverge_distance or rot[2, 2] < cos_tilt:
+                status, hit = DIVERGED, f"tracking error {err:.3f} m, tilt {np.degrees(np.arccos(np.clip(rot[2, 2], -1, 1))):.0f} deg"
+                break
+            if t_leg >= leg.duration:
+                if not settle:
+                    break
+                steady = steady + dt if (err <= params.settle_position and speed <= params.settle_speed) else 0.0
+                if steady >= params.dwell:
+                    settle_time = t_leg - leg.duration
+                    break
+                if t_leg - leg.duration > params.settle_timeout:
+                    status, hit = TIMEOUT, f"not settled {params.settle_timeout:.1f} s after leg {li} (error {err:.3f} m)"
+                    break
+            vehicle.set_gimbal(pitch)
+            vehicle.apply(controller.command(s, Reference(p_ref, v_ref, a_ref, yaw, yaw_rate)), rot, s.velocity, dt)
+            pb.stepSimulation(physicsClientId=c)
+            flown += speed * dt
+            t += dt
+            t_leg += dt
+            contacts = pb.getContactPoints(bodyA=vehicle.uid, physicsClientId=c)
+            if contacts:
+                status, hit = COLLISION, _describe_hit(world, contacts[0][2])
+                break
+        reports.append(LegReport(leg.planned_length, flown, t_leg, settle_time, max_err))
+        if status != OK:
+            break
+    as_array = {k: np.array(v) for k, v in rows.items()}
+    return FlightLog(status, hit, as_array["t"], as_array["p"].reshape(-1, 3), as_array["v"].reshape(-1, 3),
+                     as_array["q"].reshape(-1, 4), as_array["w"].reshape(-1, 4), as_array["ref"].reshape(-1, 3),
+                     as_array["err"], as_array["leg"].astype(int), tuple(reports))

@@ -1,0 +1,211 @@
+"""The quadrotor body in pybullet and its rotor model.
+
+Rotor model (applied every physics step): each rotor's speed w follows its
+command through a first-order lag ``tau`` and is clipped to [w_min, w_max];
+it produces thrust ``k_f w^2`` along body z at the rotor's position and a
+reaction torque ``k_m w^2`` about body z (sign by spin direction).  The four
+thrusts and torques are summed into one wrench about the centre of mass
+(identical for a rigid body, and two pybullet calls instead of eight); body
+drag ``-c v`` acts at the centre of mass.  Optional wind is a seeded
+Ornstein-Uhlenbeck force.  Rotor speeds are rad/s; body frame FLU (x forward,
+y left, z up), X configuration with rotors 0 front-left, 1 rear-left,
+2 rear-right, 3 front-right.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+ASSETS = Path(__file__).resolve().parent.parent / "assets"
+RPM2_TO_RAD2 = (60.0 / (2.0 * np.pi)) ** 2  # N/RPM^2 -> N/(rad/s)^2
+
+
+@dataclass(frozen=True)
+class QuadParams:
+    """Physical figures of a quadrotor (SI)."""
+
+    name: str
+    urdf: str
+    """File in assets/."""
+    mass: float
+    """kg."""
+    inertia: tuple[float, float, float]
+    """Principal moments Ixx, Iyy, Izz, kg m^2."""
+    arm: float
+    """Centre-to-rotor distance, m."""
+    k_f: float
+    """Thrust coefficient, N/(rad/s)^2."""
+    k_m: float
+    """Drag-torque coefficient, N m/(rad/s)^2."""
+    w_max: float
+    """Rotor speed limit, rad/s."""
+    w_min: float = 0.0
+    motor_tau: float = 0.03
+    """Motor time constant, s."""
+    body_drag: float = 0.01
+    """Linear drag, N/(m/s)."""
+    camera_offset: tuple[float, float, float] = (0.03, 0.0, -0.004)
+    """Gimbal joint position in the body frame, m (matches the URDF)."""
+    max_speed: float = 0.5
+    """Travel limits for trajectories: speed m/s, acceleration m/s^2, jerk m/s^3."""
+    max_accel: float = 1.0
+    max_jerk: float = 4.0
+    max_yaw_rate: float = 1.5
+    """rad/s."""
+
+    @property
+    def hover_speed(self) -> float:
+        """Rotor speed at hover, rad/s."""
+        return float(np.sqrt(self.mass * 9.81 / (4 * self.k_f)))
+
+    def rotor_positions(self) -> np.ndarray:
+        """(4, 3) m, body frame: front-left, rear-left, rear-right, front-right."""
+        a = self.arm / np.sqrt(2)
+        return np.array([[a, a, 0], [-a, a, 0], [-a, -a, 0], [a, -a, 0]])
+
+    def spin(self) -> np.ndarray:
+        """(4,) +1 for counter-clockwise rotors (their reaction torque is -z), -1 clockwise."""
+        return np.array([1.0, -1.0, 1.0, -1.0])
+
+    def allocation(self) -> np.ndarray:
+        """(4, 4) maps rotor thrusts (N) to [total thrust N, Mx, My, Mz N m] in the body frame."""
+        p = self.rotor_positions()
+        return np.array([np.ones(4), p[:, 1], -p[:, 0], -self.spin() * self.k_m / self.k_f])
+
+
+def crazyflie() -> QuadParams:
+    """Crazyflie 2.x-class figures (FACTS.md, public URDF/params): 0.027 kg, arm 39.7 mm,
+    k_f 3.16e-10 N/RPM^2, k_m 7.94e-12 N m/RPM^2, thrust-to-weight 2.25 (sets w_max).
+    Motor time constant 0.03 s and body drag are estimates for a 27 g craft."""
+    k_f = 3.16e-10 * RPM2_TO_RAD2
+    mass = 0.027
+    w_max = float(np.sqrt(2.25 * mass * 9.81 / (4 * k_f)))
+    return QuadParams("crazyflie", "quadrotor_cf2.urdf", mass, (1.4e-5, 1.4e-5, 2.17e-5), 0.0397, k_f,
+                      7.94e-12 * RPM2_TO_RAD2, w_max)
+
+
+PRESETS = {"crazyflie": crazyflie}
+
+
+def preset(name: str, **overrides) -> QuadParams:
+    """A named preset with fields overridden (from a scenario)."""
+    try:
+        base = PRESETS[name]()
+    except KeyError:
+        raise ValueError(f"unknown vehicle preset {name!r}: use one of {sorted(PRESETS)}") from None
+    return replace(base, **overrides)
+
+
+@dataclass(frozen=True)
+class WindParams:
+    """Ornstein-Uhlenbeck gust force on the body (world frame)."""
+
+    sigma: float = 0.0
+    """Stationary standard deviation of each horizontal component, N (0 = no wind)."""
+    tau: float = 1.0
+    """Correlation time, s."""
+
+
+_ALLOC: dict = {}
+
+
+def allocation(p: QuadParams) -> tuple[np.ndarray, np.ndarray]:
+    """``(A, A^-1)`` of ``p.allocation()``, computed once per parameter set (called every physics step)."""
+    hit = _ALLOC.get(p)
+    if hit is None:
+        a = p.allocation()
+        hit = _ALLOC[p] = (a, np.linalg.inv(a))
+    return hit
+
+
+def rotor_lag(w: np.ndarray, w_cmd: np.ndarray, dt: float, p: QuadParams) -> np.ndarray:
+    """(4,) rotor speeds after one step of first-order lag towards ``w_cmd``, clipped to the limits."""
+    a = min(1.0, dt / p.motor_tau) if p.motor_tau > 0 else 1.0
+    return np.clip(w + a * (np.clip(w_cmd, p.w_min, p.w_max) - w), p.w_min, p.w_max)
+
+
+def rotor_wrench(w: np.ndarray, p: QuadParams) -> tuple[float, np.ndarray]:
+    """Total thrust (N, along body z) and torque (3,) N m in the body frame of rotor speeds ``w`` (rad/s)."""
+    t = p.k_f * w**2
+    wrench = allocation(p)[0] @ t  # [thrust, Mx, My, Mz]: sum of r_i x (0, 0, t_i) plus the reaction torques
+    return float(wrench[0]), wrench[1:]
+
+
+@dataclass(frozen=True)
+class BodyState:
+    """Rigid-body state read from pybullet (world frame, SI; quaternion [x, y, z, w])."""
+
+    position: np.ndarray
+    quat_xyzw: np.ndarray
+    velocity: np.ndarray
+    omega: np.ndarray
+    """Angular velocity, rad/s, world frame."""
+    rotor_speeds: np.ndarray = field(default_factory=lambda: np.zeros(4))
+
+
+class QuadrotorBody:
+    """A quadrotor in a :class:`~sim.world.SimWorld`: pybullet body plus motor and wind state."""
+
+    def __init__(self, world, params: QuadParams, position, yaw: float = 0.0, wind: WindParams = WindParams(),
+                 rng: np.random.Generator | None = None):
+        pb, c = world.pb, world.client
+        self.world, self.p, self.wind = world, params, wind
+        quat = pb.getQuaternionFromEuler([0, 0, yaw])
+        self.uid = pb.loadURDF(str(ASSETS / params.urdf), basePosition=list(position), baseOrientation=quat,
+                               flags=pb.URDF_USE_INERTIA_FROM_FILE, physicsClientId=c)
+        # mass/inertia from the scenario, not only the file; the gimbal link's mass is part of the total
+        gimbal_mass = pb.getDynamicsInfo(self.uid, 0, physicsClientId=c)[0]
+        pb.changeDynamics(self.uid, -1, mass=params.mass - gimbal_mass, localInertiaDiagonal=list(params.inertia),
+                          linearDamping=0.0, angularDamping=0.0, physicsClientId=c)
+        pb.setJointMotorControl2(self.uid, 0, pb.POSITION_CONTROL, targetPosition=0.0, force=0.05, physicsClientId=c)
+        world.vehicle_uid = self.uid
+        self.w = np.full(4, params.hover_speed)
+        self.gust = np.zeros(3)
+        self.rng = rng if rng is not None else np.random.default_rng(0)
+        self.gimbal_target = 0.0
+
+    def state(self) -> BodyState:
+        pb, c = self.world.pb, self.world.client
+        pos, quat = pb.getBasePositionAndOrientation(self.uid, physicsClientId=c)
+        v, om = pb.getBaseVelocity(self.uid, physicsClientId=c)
+        return BodyState(np.array(pos), np.array(quat), np.array(v), np.array(om), self.w.copy())
+
+    def set_gimbal(self, pitch: float) -> None:
+        """Command the gimbal pitch, radians (positive looks down)."""
+        if pitch != self.gimbal_target:
+            self.gimbal_target = float(pitch)
+            self.world.pb.setJointMotorControl2(self.uid, 0, self.world.pb.POSITION_CONTROL, targetPosition=pitch,
+                                                force=0.05, maxVelocity=3.0, physicsClientId=self.world.client)
+
+    def gimbal_angle(self) -> float:
+        return float(self.world.pb.getJointState(self.uid, 0, physicsClientId=self.world.client)[0])
+
+    def apply(self, w_cmd: np.ndarray, rot_body_to_world: np.ndarray, velocity: np.ndarray, dt: float) -> None:
+        """Advance the motors one step and apply rotor, drag and wind forces for the next physics step."""
+        pb, c = self.world.pb, self.world.client
+        self.w = rotor_lag(self.w, np.asarray(w_cmd, float), dt, self.p)
+        thrust, torque_b = rotor_wrench(self.w, self.p)
+        force = rot_body_to_world[:, 2] * thrust - self.p.body_drag * velocity
+        if self.wind.sigma > 0:
+            a = dt / self.wind.tau
+            self.gust = self.gust * (1 - a) + self.wind.sigma * np.sqrt(2 * a) * self.rng.normal(size=3) * [1, 1, 0]
+            force = force + self.gust
+        # LINK_FRAME with a zero offset applies the force at the centre of mass; the force is
+        # rotated into the body frame for that (saves reading the position every step)
+        pb.applyExternalForce(self.uid, -1, (rot_body_to_world.T @ force).tolist(), [0.0, 0.0, 0.0], pb.LINK_FRAME,
+                              physicsClientId=c)
+        pb.applyExternalTorque(self.uid, -1, (rot_body_to_world @ torque_b).tolist(), pb.WORLD_FRAME, physicsClientId=c)
+
+    def camera_pose(self) -> np.ndarray:
+        """(4, 4) RDF camera-to-world of the gimbal camera as the body is now."""
+        pb, c = self.world.pb, self.world.client
+        ls = pb.getLinkState(self.uid, 0, computeForwardKinematics=True, physicsClientId=c)
+        rot = np.array(pb.getMatrixFromQuaternion(ls[5])).reshape(3, 3)  # link frame FLU -> world
+        flu_to_rdf = np.array([[0, 0, 1], [-1, 0, 0], [0, -1, 0]], float)  # columns: RDF axes in FLU
+        t = np.eye(4)
+        t[:3, :3] = rot @ flu_to_rdf
+        t[:3, 3] = ls[4]
+        return t
