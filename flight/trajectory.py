@@ -132,3 +132,18 @@ def plan_leg(a: Waypoint, b: Waypoint, limits: Limits = Limits()) -> Leg:
 def plan_chain(waypoints: list[Waypoint], limits: Limits = Limits()) -> list[Leg]:
     """Legs between consecutive waypoints (rest at each)."""
     return [plan_leg(a, b, limits) for a, b in zip(waypoints[:-1], waypoints[1:])]
+
+
+def camera_waypoint(cam_position: np.ndarray, cam_forward: np.ndarray, camera_offset) -> Waypoint:
+    """The body waypoint that puts a gimbal camera at ``cam_position`` looking along ``cam_forward``.
+
+    The body yaws to the forward direction's heading, the gimbal pitches to
+    its elevation (positive looks down), and the body sits behind the camera
+    by the gimbal's mount offset (body frame FLU, metres).
+    """
+    f = np.asarray(cam_forward, float) / np.linalg.norm(cam_forward)
+    yaw = float(np.arctan2(f[1], f[0]))
+    pitch = float(-np.arcsin(np.clip(f[2], -1, 1)))
+    off = np.asarray(camera_offset, float)
+    rz = np.array([[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1]])
+    return Waypoint(np.asarray(cam_position, float) - rz @ off, yaw, pitch)

@@ -103,6 +103,25 @@ def _cmd_visibility_sweep(a) -> dict:
     return {"plants": len(rows), **write_sweep_report(rows, Path(a.out))}
 
 
+def _cmd_fly_route(a) -> dict:
+    from scenarios.fly_jobs import fly_route
+    from sim.plantio import read_plant
+
+    try:
+        views = [int(x) for x in a.views.split(",") if x.strip()]
+    except ValueError:
+        raise ValueError(f"--views must be comma-separated view indices, got {a.views!r}") from None
+    summary, _ = fly_route(read_plant(a.plant), views, rrd=Path(a.rrd) if a.rrd else None)
+    if not a.json:
+        print(f"{'from':>4} {'to':>4} {'chord m':>8} {'planned m':>9} {'flown m':>8} {'max err mm':>10}")
+        for r in summary["per_view"]:
+            print(f"{r['from']:>4} {r['to']:>4} {r['chord_m']:8.3f} {r['planned_m']:9.3f} {r['flown_m']:8.3f} "
+                  f"{1e3 * r['max_tracking_error_m']:10.1f}")
+        if a.rrd:
+            print(f"Rerun recording: {a.rrd} (open with: rerun {a.rrd})")
+    return summary if a.json else {k: v for k, v in summary.items() if k != "per_view"}
+
+
 def _cmd_demo(a) -> dict:
     from scenarios.plant_jobs import demo
 
@@ -163,6 +182,12 @@ def build_parser() -> argparse.ArgumentParser:
     vs.add_argument("--stages", nargs="+", type=int, default=list(range(1, 15)))
     vs.add_argument("--seed", type=int, default=0)
     vs.set_defaults(func=_cmd_visibility_sweep)
+
+    f = sub.add_parser("fly-route", help="fly a route of candidate views in pybullet: planned vs flown length")
+    f.add_argument("plant", help="plant file (.xyz or .ply)")
+    f.add_argument("--views", required=True, help="comma-separated candidate view indices, e.g. 0,5,9")
+    f.add_argument("--rrd", default=None, help="write a Rerun recording of the flight here")
+    f.set_defaults(func=_cmd_fly_route)
 
     d = sub.add_parser("demo", help="the main job on the bundled plant")
     d.add_argument("--out", default="runs/demo")

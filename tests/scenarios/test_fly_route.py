@@ -1,0 +1,43 @@
+"""fly-route on the bundled plant: a routed leg, planned vs flown, the recording, bad input."""
+
+import json
+
+import numpy as np
+
+from scenarios.cli import main
+from scenarios.fly_jobs import fly_route, plan_views
+from scenarios.plant_jobs import BUNDLED_PLANT
+from scenarios.rerun_log import entity_rows
+from flight.routing import Obstacle, min_clearance
+from planner.views import quarter_cylinder
+from sim.plant import PLANT_CLASSES
+from sim.plantio import read_plant
+
+
+def test_cross_column_leg_is_routed_clear_of_the_plant():
+    model = read_plant(BUNDLED_PLANT).crop_classes(PLANT_CLASSES)
+    cands = quarter_cylinder(*model.bounds())
+    obs = Obstacle.from_points(model.points, cands.centre[:2])
+    plan = plan_views(cands, [3, 19], obs, __import__("sim.quadrotor", fromlist=["x"]).crazyflie())
+    path = np.vstack([leg.start.position for leg in plan.legs] + [plan.legs[-1].end.position])
+    assert len(plan.legs) > 1  # the 0 deg -> 90 deg chord cuts the plant
+    ends = np.vstack([plan.waypoints[0].position, plan.waypoints[-1].position])
+    assert min_clearance(path, obs) >= min(0.06, 0.95 * obs.tree.query(ends)[0].min()) - 1e-9
+    assert sum(leg.planned_length for leg in plan.legs) > plan.chord_lengths[0]
+
+
+def test_fly_route_reports_and_records(tmp_path, capsys):
+    rrd = tmp_path / "f.rrd"
+    assert main(["--json", "fly-route", str(BUNDLED_PLANT), "--views", "0,5", "--rrd", str(rrd)]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["status"] == "OK" and s["views"] == [0, 5]
+    assert s["planned_m"] <= s["flown_m"] < 1.1 * s["planned_m"]
+    assert s["max_tracking_error_m"] < 0.02
+    rows = entity_rows(rrd)
+    assert rows["/world/vehicle"] > 10 and "/world/flown_path" in rows and "/world/reference_path" in rows
+
+
+def test_bad_views_are_one_error_line(capsys):
+    assert main(["fly-route", str(BUNDLED_PLANT), "--views", "0,99"]) == 2
+    assert "0..23" in capsys.readouterr().err
+    assert main(["fly-route", str(BUNDLED_PLANT), "--views", "a,b"]) == 2
