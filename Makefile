@@ -9,7 +9,7 @@ OUT    ?= runs/demo
 .PHONY: demo test bench syslibs clean
 
 demo: $(STAMP)
-	$(VENV)/bin/leafnbv demo --out $(OUT)
+	$(VENV)/bin/leafnbv run scenarios/demo.toml --out $(OUT)
 
 test: $(STAMP)
 	$(PY) -m pytest -q

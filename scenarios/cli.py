@@ -122,11 +122,34 @@ def _cmd_fly_route(a) -> dict:
     return summary if a.json else {k: v for k, v in summary.items() if k != "per_view"}
 
 
+def _cmd_run(a) -> dict:
+    from scenarios.mission_jobs import run_scenario
+
+    out = Path(a.out or f"runs/{Path(a.scenario).stem}")
+    s = run_scenario(a.scenario, a.set or [], out, rrd=a.rrd, spawn=a.spawn, progress=not a.json)
+    if "n_views" in s:  # a mission
+        print(f"{s['status']}: {s['n_views']} views, flown {s['flown_tour_m']:.3f} m of {s['budget_m']:.3f} m "
+              f"({s['budget_used_pct']:.1f} %), F1 {100 * (s['f1'] or 0):.2f} %")
+        print(f"outputs in {out}/ (summary.json, steps.csv, reconstruction.ply, meshes/, mission.png"
+              + (", mission.rrd)" if (out / "mission.rrd").exists() else ")"))
+        if (out / "mission.rrd").exists():
+            print(f"Rerun recording: {out}/mission.rrd  (open it with: rerun {out}/mission.rrd)")
+        return {k: s[k] for k in ("status", "detail", "plant", "n_views", "views", "budget_m", "chord_total_m",
+                                  "planned_total_m", "flown_tour_m", "budget_used_pct", "f1", "timings_s")}
+    return s
+
+
+def _cmd_compare(a) -> None:
+    from scenarios.mission_jobs import compare
+
+    print(compare(a.runs))
+
+
 def _cmd_demo(a) -> dict:
     from scenarios.plant_jobs import demo
 
     s = demo(Path(a.out))
-    print(f"demo outputs in {a.out}/ (summary.json, meshes/, validation/)")
+    print(f"outputs in {a.out}/ (summary.json, meshes/, validation/)")
     print(f"Rerun recording: {a.out}/validation.rrd  (open it with: rerun {a.out}/validation.rrd)")
     return s
 
@@ -189,7 +212,19 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--rrd", default=None, help="write a Rerun recording of the flight here")
     f.set_defaults(func=_cmd_fly_route)
 
-    d = sub.add_parser("demo", help="the main job on the bundled plant")
+    r = sub.add_parser("run", help="run a scenario: a closed-loop mission, a closed-loop grid or the offline grid")
+    r.add_argument("scenario", help="scenario TOML, e.g. scenarios/demo.toml")
+    r.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE", help="override a scenario value")
+    r.add_argument("--out", default=None, help="output folder (default runs/SCENARIO)")
+    r.add_argument("--rrd", action=argparse.BooleanOptionalAction, default=None, help="write mission.rrd (default: the scenario's)")
+    r.add_argument("--spawn", action="store_true", help="open the Rerun viewer instead of writing a file")
+    r.set_defaults(func=_cmd_run)
+
+    cmp_ = sub.add_parser("compare", help="side-by-side table of run folders")
+    cmp_.add_argument("runs", nargs="+", help="run folders holding summary.json")
+    cmp_.set_defaults(func=_cmd_compare)
+
+    d = sub.add_parser("demo", help="plant-layer demo: describe, mesh and validate the bundled plant")
     d.add_argument("--out", default="runs/demo")
     d.set_defaults(func=_cmd_demo)
     return p

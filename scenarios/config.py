@@ -190,4 +190,7 @@ def load_offline(path, overrides: list[str] = ()) -> OfflineScenario:
         raise ConfigError(f"{p}: no such scenario file") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{p}: not valid TOML: {exc}") from None
+    kind = data.pop("kind", "offline")
+    if kind != "offline":
+        raise ConfigError(f"{p}: kind = {kind!r}; 'leafnbv offline' runs offline grids (use 'leafnbv run' for missions)")
     return parse_offline(apply_overrides(data, list(overrides)), str(p))

@@ -198,14 +198,19 @@ class PlantCloud:
         if len(self) == 0:
             return self
         cell = np.floor((self.points - self.points.min(axis=0)) / voxel).astype(np.int64)
-        _, vox = np.unique(cell, axis=0, return_inverse=True)
+        span = cell.max(axis=0) + 1
+        if np.prod(span.astype(float)) < 2**62:  # pack (x, y, z) cells into one key: 1-D unique is a plain sort
+            key = (cell[:, 0] * span[1] + cell[:, 1]) * span[2] + cell[:, 2]
+            _, vox = np.unique(key, return_inverse=True)
+        else:  # pragma: no cover - a cloud kilometres wide at micrometre voxels
+            _, vox = np.unique(cell, axis=0, return_inverse=True)
         vox = vox.reshape(-1)
         label = _pack_label(self.class_ids, self.instance_ids)
-        # group identical (voxel, label) pairs, count them
-        pair_keys, pair_of_point, pair_counts = np.unique(
-            np.stack([vox, label], axis=1), axis=0, return_inverse=True, return_counts=True
-        )
-        pair_of_point = pair_of_point.reshape(-1)
+        labels, label_rank = np.unique(label, return_inverse=True)
+        # group identical (voxel, label) pairs, count them (packed the same way, same order as rows)
+        pair_key = vox.astype(np.int64) * len(labels) + label_rank.reshape(-1)
+        uniq_pair, pair_of_point, pair_counts = np.unique(pair_key, return_inverse=True, return_counts=True)
+        pair_keys = np.stack([uniq_pair // len(labels), labels[uniq_pair % len(labels)]], axis=1)
         # per voxel the pair with the highest count (first in sorted order on ties)
         order = np.lexsort((pair_keys[:, 1], -pair_counts, pair_keys[:, 0]))
         first = np.ones(len(order), dtype=bool)

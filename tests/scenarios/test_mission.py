@@ -1,0 +1,83 @@
+"""Closed-loop missions, reduced: every preset runs, budget and outputs hold, a crash leaves a valid partial summary."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+from scenarios.cli import main
+from scenarios.config import ConfigError
+from scenarios.mission_config import load_scenario
+from scenarios.mission_jobs import compare, run_scenario
+
+PRESETS = sorted(Path("scenarios").glob("*.toml"))
+REDUCED = {
+    "mission": ["views.n_rows=3", "camera.width=160", "camera.height=90", "planner.budget=\"B1\"", "output.meshes=false"],
+    "offline": ["plants.cultivars=[\"B\"]", "plants.stages=[1]", "plants.voxel=0.004", "planner.budgets=[\"B1\"]",
+                "planner.oracle_time_limit=2.0", "run.workers=1"],
+    "closed_loop_grid": ["grid.cultivars=[\"B\"]", "grid.stages=[1]", "grid.budgets=[\"B1\"]", "grid.methods=[\"rh-cig\"]",
+                         "views.n_rows=3", "camera.width=160", "camera.height=90", "plant.voxel=0.003"],
+}
+
+
+def test_presets_exist():
+    names = {p.name for p in PRESETS}
+    assert {"demo.toml", "paper_offline.toml", "closed_loop_grid.toml", "paper.toml"} <= names
+
+
+@pytest.mark.parametrize("preset", PRESETS, ids=lambda p: p.name)
+def test_every_preset_runs_reduced(preset, tmp_path):
+    kind, _ = load_scenario(preset)
+    s = run_scenario(preset, REDUCED[kind], tmp_path / "out", progress=False)
+    if kind == "mission":
+        assert s["status"] == "COMPLETED" and not s["partial"]
+        assert s["flown_tour_m"] <= s["budget_m"] + 1e-9
+        assert s["views"][0] == 0 and len(set(s["views"])) == len(s["views"]) >= 2
+        assert 0 < s["f1"] <= 1
+        for f in ("summary.json", "steps.csv", "reconstruction.ply", "mission.png", "mission.rrd"):
+            assert (tmp_path / "out" / f).exists(), f
+        assert (tmp_path / "out" / "steps.csv").read_text().count("\n") == s["n_views"] + 1
+    elif kind == "closed_loop_grid":
+        assert s["missions"] == 1
+    else:
+        assert s["runs"] == 4
+
+
+def test_mission_is_deterministic_and_compare_prints_both(tmp_path):
+    ov = REDUCED["mission"]
+    a = run_scenario("scenarios/demo.toml", ov + ["output.rrd=false"], tmp_path / "a", progress=False)
+    b = run_scenario("scenarios/demo.toml", ov + ["output.rrd=false"], tmp_path / "b", progress=False)
+    for k in ("views", "flown_tour_m", "f1", "reconstruction_points"):
+        assert a[k] == b[k]
+    table = compare([tmp_path / "a", tmp_path / "b"])
+    assert "flown_tour_m" in table and table.count("COMPLETED") == 2
+
+
+def test_crash_mid_mission_leaves_a_valid_partial_summary(tmp_path, monkeypatch):
+    import scenarios.mission as m
+
+    real = m.fly
+    calls = {"n": 0}
+
+    def flaky(*a, **k):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise RuntimeError("simulated crash")
+        return real(*a, **k)
+
+    monkeypatch.setattr(m, "fly", flaky)
+    with pytest.raises(RuntimeError, match="simulated crash"):
+        run_scenario("scenarios/demo.toml", REDUCED["mission"] + ["output.rrd=false"], tmp_path, progress=False)
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["partial"] is True and s["status"] == "RUNNING" and s["n_views"] == 2
+
+
+def test_bad_scenario_values_name_the_key(tmp_path, capsys):
+    with pytest.raises(ConfigError, match=r"\[planner\]: 'method' must be one of"):
+        load_scenario("scenarios/demo.toml", ['planner.method="magic"'])
+    with pytest.raises(ConfigError, match=r"\[camera\]: unknown key 'widht'"):
+        load_scenario("scenarios/demo.toml", ["camera.widht=3"])
+    bad = tmp_path / "bad.toml"
+    bad.write_text('kind = "mission"\n[plant]\nstage = 40\n')
+    assert main(["run", str(bad)]) == 2
+    assert "stage 1..14" in capsys.readouterr().err
