@@ -77,7 +77,20 @@ class MissionRecord:
     reference_points: np.ndarray | None = None
     timings: Timings = field(default_factory=Timings)
     flown_total: float = 0.0
+    """Metres flown so far (everything, landing included once it happened)."""
     planned_total: float = 0.0
+    """Metres of Ruckig reference planned so far."""
+    landing_flown: float = 0.0
+    """Metres flown by the final descent (not part of the closed tour the budget limits)."""
+    predicted_sets: tuple = ()
+    """Per candidate, the model points the planner's visibility model predicts (K_v,) int64."""
+    rendered_sets: tuple = ()
+    """Per candidate, the model points the noise-free camera sees there (defines G)."""
+    model_observed: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    """Model point indices matched by observations so far."""
+    leaf_meshes: tuple = ()
+    sequence: list = field(default_factory=list)
+    surface: dict | None = None
 
     @property
     def reconstruction(self) -> tuple[np.ndarray, np.ndarray]:
@@ -205,7 +218,6 @@ def _after_flight(rec: MissionRecord, log, sim_t: float) -> float:
     rec.flown_path.append(log.position)
     rec.reference_path.append(log.reference)
     rec.flown_total += log.flown_length
-    rec.last_log = log
     return float(log.t[-1]) if len(log.t) else sim_t
 
 
@@ -261,8 +273,6 @@ def _fly_home(rec, world, body, ctl, fparams, cands, seq, obstacle, vehicle, rpa
     t = time.perf_counter()
     log = fly(world, body, legs, ctl, fparams, t0=sim_t, settle_after={len(legs) - 1})
     rec.timings.flying += time.perf_counter() - t
-    home_leg = sum(r.flown_length for r in log.legs[:-1]) if len(log.legs) > 1 else 0.0
-    rec.home_flown = home_leg
     rec.landing_flown = log.legs[-1].flown_length if log.legs else 0.0
     _after_flight(rec, log, sim_t)
     rec.planned_total += float(sum(leg.planned_length for leg in legs))

@@ -57,15 +57,15 @@ def summary(rec, partial: bool) -> dict:
         "plant": rec.plant_name, "seed": s.seed, "scenario": asdict(s),
         "views": [r["view"] for r in steps], "n_views": len(steps),
         "budget_m": rec.budget, "flown_total_m": rec.flown_total,
-        "flown_tour_m": rec.flown_total - getattr(rec, "landing_flown", 0.0),
+        "flown_tour_m": rec.flown_total - rec.landing_flown,
         "planned_total_m": rec.planned_total,
         "chord_total_m": float(sum(r["chord_m"] for r in steps)),
-        "budget_used_pct": 100.0 * (rec.flown_total - getattr(rec, "landing_flown", 0.0)) / rec.budget,
+        "budget_used_pct": 100.0 * (rec.flown_total - rec.landing_flown) / rec.budget,
         "legs": [{k: r[k] for k in ("view", "chord_m", "planned_m", "flown_m")} for r in steps[1:]],
         "f1": main.get("f1"), "precision": main.get("precision"), "recall": main.get("recall"),
         "f1_sensitivity": f1, "reconstruction_points": int(len(pts)),
         "reference_points": int(len(rec.reference_points)) if rec.reference_points is not None else 0,
-        "surface": getattr(rec, "surface", None),
+        "surface": rec.surface,
         "timings_s": asdict(rec.timings),
     })
 
@@ -98,9 +98,7 @@ def write_final(rec, out: Path) -> dict:
 
         # reconstruction leaves vs ground-truth leaves of the model: observed model points per leaf
         observed = np.zeros(len(rec.model), bool)
-        tree_idx = rec.model_observed if hasattr(rec, "model_observed") else None
-        if tree_idx is not None:
-            observed[tree_idx] = True
+        observed[rec.model_observed] = True
         rec.surface = plant_surface_metrics(rec.model.points, rec.model.leaf_index, observed).to_dict()
     if s.output.meshes and len(cloud):
         from sim.meshing import MeshParams, mesh_leaf_cached, write_obj
@@ -129,8 +127,7 @@ def figure(rec, path: Path) -> Path:
     model = rec.model
     leaf = model.leaf_index >= 0
     obs = np.zeros(len(model), bool)
-    if hasattr(rec, "model_observed"):
-        obs[rec.model_observed] = True
+    obs[rec.model_observed] = True
     flown = np.concatenate(rec.flown_path) if rec.flown_path else np.zeros((0, 3))
     cams = rec.cands.positions
     fig, axes = plt.subplots(1, 2, figsize=(11, 5))

@@ -25,7 +25,7 @@ def log_mission(rec, path: Path | None, spawn: bool = False, every: int = 12) ->
     r = rl.open_recording("leafnbv-mission", path, spawn=spawn)
     model = rec.model
     rl.log_plant(r, model.points, model.leaf_index)
-    for k, m in enumerate(getattr(rec, "leaf_meshes", ())):
+    for k, m in enumerate(rec.leaf_meshes):
         if m.method != "none":
             col = rl.LEAF_PALETTE[k % len(rl.LEAF_PALETTE)]
             r.log(f"world/leaf_meshes/leaf_{k:03d}", rr.Mesh3D(vertex_positions=m.vertices, triangle_indices=m.triangles,
@@ -36,8 +36,7 @@ def log_mission(rec, path: Path | None, spawn: bool = False, every: int = 12) ->
     flown = np.concatenate(rec.flown_path) if rec.flown_path else np.zeros((0, 3))
     ref = np.concatenate(rec.reference_path) if rec.reference_path else np.zeros((0, 3))
     r.log("world/reference_path", rr.LineStrips3D([ref], colors=[[255, 200, 0]], radii=0.0008), static=True)
-    logs = getattr(rec, "flight_logs", [])
-    for log in logs:
+    for log in rec.flight_logs:
         for i in range(0, len(log.t), every):
             r.set_time("sim_time", duration=float(log.t[i]))
             r.log("world/vehicle", rr.Transform3D(translation=log.position[i], mat3x3=quat_to_rot(log.quat_xyzw[i])))
