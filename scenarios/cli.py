@@ -14,10 +14,15 @@ from pathlib import Path
 
 from planner.hpr import VisibilityError
 from scenarios.config import ConfigError
+
+try:  # MAVLink errors are user-facing too (a SITL that does not answer)
+    from flight.mavlink_link import MavlinkRejected, MavlinkTimeout
+except ImportError:  # pragma: no cover
+    MavlinkRejected = MavlinkTimeout = ConfigError
 from sim.plantio import PlantFileError
 from sim.stages import N_STAGES
 
-USER_ERRORS = (PlantFileError, VisibilityError, ConfigError, ValueError, FileNotFoundError)
+USER_ERRORS = (PlantFileError, VisibilityError, ConfigError, ValueError, FileNotFoundError, MavlinkTimeout, MavlinkRejected)
 
 
 def _print_table(d: dict, indent: int = 0) -> None:
@@ -145,6 +150,25 @@ def _cmd_compare(a) -> None:
     print(compare(a.runs))
 
 
+def _cmd_mavlink_export(a) -> dict:
+    from scenarios.mavlink_jobs import export
+
+    return export(a.scenario, Path(a.output), a.frame, overrides=a.set or [])
+
+
+def _cmd_mavlink_dry_run(a) -> dict:
+    from flight.mavlink_faults import Faults
+    from scenarios.mavlink_jobs import dry_run
+
+    out = Path(a.out or f"runs/dry_run_{Path(a.scenario).stem}")
+    s = dry_run(a.scenario, out, a.connect, Faults(loss=a.loss, duplicate=a.duplicate, reorder=a.reorder),
+                overrides=a.set or [])
+    print(f"dry-run: {s['items_reached']}/{s['mission_items']} items reached, {s['captures_made'] or s['captures_reported']} "
+          f"captures; planned {s['planned_path_m']:.3f} m, flown {s['flown_path_telemetry_m']:.3f} m (telemetry); "
+          f"tlog {s['tlog']}")
+    return s
+
+
 def _cmd_demo(a) -> dict:
     from scenarios.plant_jobs import demo
 
@@ -223,6 +247,25 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_ = sub.add_parser("compare", help="side-by-side table of run folders")
     cmp_.add_argument("runs", nargs="+", help="run folders holding summary.json")
     cmp_.set_defaults(func=_cmd_compare)
+
+    mv = sub.add_parser("mavlink", help="MAVLink: export a planned scan, dry-run it against a (simulated) vehicle")
+    mvs = mv.add_subparsers(dest="mavlink_cmd", required=True)
+    ex = mvs.add_parser("export", help="write the scenario's planned scan as a QGC WPL 110 mission")
+    ex.add_argument("scenario")
+    ex.add_argument("-o", "--output", required=True, help="mission file (.waypoints)")
+    ex.add_argument("--frame", choices=["global", "local"], default="global")
+    ex.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE")
+    ex.set_defaults(func=_cmd_mavlink_export)
+    dr = mvs.add_parser("dry-run", help="upload, verify, arm and fly the scan over MAVLink")
+    dr.add_argument("scenario")
+    dr.add_argument("--connect", default=None, help="an external SITL, e.g. udpin:127.0.0.1:14550 (default: start "
+                    "the simulated vehicle)")
+    dr.add_argument("--loss", type=float, default=0.0, help="drop this fraction of packets each way")
+    dr.add_argument("--duplicate", type=float, default=0.0)
+    dr.add_argument("--reorder", type=float, default=0.0)
+    dr.add_argument("--out", default=None)
+    dr.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE")
+    dr.set_defaults(func=_cmd_mavlink_dry_run)
 
     d = sub.add_parser("demo", help="plant-layer demo: describe, mesh and validate the bundled plant")
     d.add_argument("--out", default="runs/demo")

@@ -1,0 +1,167 @@
+"""MAVLink: frames, mission <-> QGC WPL, tlog round trip, the upload protocol under faults, a stalled vehicle."""
+
+import os
+import threading
+
+import numpy as np
+import pytest
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink import mavutil  # noqa: E402
+
+from flight.mavlink_faults import Faults, add_faults  # noqa: E402
+from flight.mavlink_frames import (Home, enu_to_geodetic, enu_to_ned, geodetic_to_enu, heading_deg_to_yaw_enu,  # noqa: E402
+                                   ned_to_enu, yaw_enu_to_heading_deg)
+from flight.mavlink_link import GroundLink, LinkParams, MavlinkTimeout, Tlog, attach_tlog  # noqa: E402
+from flight.mavlink_mission import (CMD_IMAGE_START_CAPTURE, CMD_NAV_LAND, CMD_NAV_TAKEOFF, CMD_NAV_WAYPOINT,  # noqa: E402
+                                    MissionFileError, MissionItem, build_mission, read_wpl, write_wpl)
+from flight.mavlink_vehicle import SimVehicle  # noqa: E402
+from flight.trajectory import Limits, Waypoint  # noqa: E402
+from scenarios.mavlink_jobs import free_udp_port  # noqa: E402
+
+
+def test_enu_ned_and_headings():
+    v = np.array([[1.0, 2.0, 3.0], [-0.5, 0.1, -2.0]])
+    assert enu_to_ned(v).tolist() == [[2.0, 1.0, -3.0], [0.1, -0.5, 2.0]]
+    np.testing.assert_allclose(ned_to_enu(enu_to_ned(v)), v)
+    assert yaw_enu_to_heading_deg(0.0) == 90.0  # facing east
+    assert yaw_enu_to_heading_deg(np.pi / 2) == 0.0  # facing north
+    for yaw in np.linspace(-3, 3, 13):
+        assert heading_deg_to_yaw_enu(yaw_enu_to_heading_deg(yaw)) == pytest.approx(yaw)
+
+
+def test_geodetic_round_trip_and_degE7_quantisation():
+    home = Home(52.0, -0.5, 20.0)
+    enu = np.random.default_rng(0).uniform(-3, 3, (50, 3))
+    np.testing.assert_allclose(geodetic_to_enu(enu_to_geodetic(enu, home), home), enu, atol=1e-9)
+    north, east = home.degE7_step_m()
+    assert north == pytest.approx(0.01113, rel=0.01) and east == pytest.approx(north * np.cos(np.radians(52)), rel=0.01)
+    one_m_north = enu_to_geodetic(np.array([0, 1.0, 0]), home)
+    assert (one_m_north[0] - 52.0) * 1e7 == pytest.approx(1 / north, rel=1e-3)
+
+
+def mission(n_views=3):
+    wps = [Waypoint(np.array([0.3 + 0.05 * k, 0.1 * k, 0.2 + 0.01 * k]), 0.3 * k, 0.2) for k in range(n_views)]
+    return build_mission(wps)
+
+
+def test_mission_layout():
+    it = mission(2)
+    cmds = [i.command for i in it]
+    assert cmds[0] == CMD_NAV_TAKEOFF and cmds[-1] == CMD_NAV_LAND
+    assert cmds.count(CMD_IMAGE_START_CAPTURE) == 2 and cmds.count(CMD_NAV_WAYPOINT) == 3  # 2 views + return
+    assert [i.seq for i in it] == list(range(len(it))) and it[0].current == 1
+
+
+@pytest.mark.parametrize("frame", ["global", "local"])
+def test_wpl_round_trip_is_exact(tmp_path, frame):
+    wps = [Waypoint(np.array([0.31234, 0.1, 0.2]), 1.0, 0.3), Waypoint(np.array([0.1, 0.35678, 0.25]), 2.0, 0.1)]
+    items = build_mission(wps, frame=frame)
+    back = read_wpl(write_wpl(items, tmp_path / "m.waypoints"))
+    assert len(back) == len(items) and all(a.same_as(b) for a, b in zip(items, back))
+    assert [(a.x, a.y) for a in items] == [(b.x, b.y) for b in back]  # degE7 / 1e-4 m exact
+    (tmp_path / "bad.waypoints").write_text("QGC WPL 110\n0\t1\t2\n")
+    with pytest.raises(MissionFileError, match="bad.waypoints"):
+        read_wpl(tmp_path / "bad.waypoints")
+
+
+class Link:
+    """A ground connection and a protocol-only simulated vehicle on UDP loopback."""
+
+    def __init__(self, faults=Faults(), seed=0, tlog=None):
+        port = free_udp_port()
+        self.gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255, source_component=190)
+        self.vconn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=1, source_component=1)
+        if tlog:
+            attach_tlog(self.gcs, tlog)
+        if faults.any:
+            add_faults(self.gcs, faults, np.random.default_rng([seed, 1]))
+            add_faults(self.vconn, faults, np.random.default_rng([seed, 2]))
+        self.vehicle = SimVehicle(self.vconn, None, None, Home(), Limits())
+        self.thread = threading.Thread(target=self.vehicle.serve, kwargs={"wall_timeout": 60}, daemon=True)
+        self.thread.start()
+        self.link = GroundLink(self.gcs, 1, 1, LinkParams(timeout=0.2, retries=12))
+        self.link.wait_heartbeat(10)
+
+    def close(self):
+        self.vehicle.stop()
+        self.thread.join(5)
+        self.gcs.close()
+        self.vconn.close()
+
+
+def sixty_items():
+    return build_mission([Waypoint(np.array([0.3, 0.01 * k, 0.2]), 0.1 * k, 0.1) for k in range(19)])
+
+
+@pytest.mark.parametrize("faults", [Faults(), Faults(loss=0.2), Faults(duplicate=0.2, reorder=0.2, garbage=0.1)],
+                         ids=["clean", "20pct-loss", "dup-reorder-garbage"])
+def test_upload_download_survive_faults(faults):
+    items = sixty_items()
+    assert len(items) == 60
+    lk = Link(faults)
+    try:
+        lk.link.clear()
+        lk.link.upload(items)
+        back = lk.link.download()
+    finally:
+        lk.close()
+    assert len(back) == 60 and all(a.same_as(b) for a, b in zip(items, back))
+    assert all(a.same_as(b) for a, b in zip(items, lk.vehicle.mission))
+
+
+def test_vehicle_that_stops_answering_mid_upload(monkeypatch):
+    lk = Link()
+    try:
+        first = mission(2)
+        lk.link.upload(first)
+        real = lk.vehicle.handle
+        seen = {"n": 0}
+
+        def stall(m):
+            if m.get_type() == "MISSION_ITEM_INT":
+                seen["n"] += 1
+                if seen["n"] > 5:
+                    return  # goes silent after five items
+            real(m)
+
+        lk.vehicle.handle = stall
+        with pytest.raises(MavlinkTimeout, match=r"mission upload \(item 5 of 60\)"):
+            lk.link.upload(sixty_items())
+        # nothing half-applied: the vehicle still holds the first mission
+        assert len(lk.vehicle.mission) == len(first) and all(a.same_as(b) for a, b in zip(first, lk.vehicle.mission))
+    finally:
+        lk.close()
+
+
+def test_tlog_reads_back_with_mavutil(tmp_path):
+    tl = Tlog(tmp_path / "link.tlog")
+    lk = Link(tlog=tl)
+    try:
+        lk.link.upload(mission(2))
+        lk.link.set_mode("GUIDED")
+        lk.link.arm(True)
+    finally:
+        lk.close()
+        tl.close()
+    mlog = mavutil.mavlink_connection(str(tmp_path / "link.tlog"))
+    kinds = []
+    while True:
+        m = mlog.recv_match()
+        if m is None:
+            break
+        kinds.append(m.get_type())
+    for k in ("HEARTBEAT", "MISSION_COUNT", "MISSION_REQUEST_INT", "MISSION_ITEM_INT", "MISSION_ACK", "COMMAND_LONG", "COMMAND_ACK"):
+        assert k in kinds, k
+    assert lk.vehicle.armed and lk.vehicle.mode == "GUIDED"
+
+
+def test_auto_without_a_mission_is_refused():
+    from flight.mavlink_link import MavlinkRejected
+
+    lk = Link()
+    try:
+        with pytest.raises(MavlinkRejected, match="refused"):
+            lk.link.set_mode("AUTO")
+    finally:
+        lk.close()
