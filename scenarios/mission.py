@@ -38,7 +38,7 @@ from sim.plant import PLANT_CLASSES, TABLE, PlantCloud
 from sim.quadrotor import QuadrotorBody, WindParams, preset
 from sim.world import SimWorld
 
-BUDGET_EXCEEDED, COMPLETED = "BUDGET_EXCEEDED", "COMPLETED"
+BUDGET_EXCEEDED, COMPLETED, UNSAFE_START = "BUDGET_EXCEEDED", "COMPLETED", "UNSAFE_START"
 RECON_VOXEL = 0.001
 """Metres: every frame's points are merged into the reconstruction on this grid (a frame holds
 ~50 k points and frames overlap; the merged cloud keeps the scan's 1 mm density)."""
@@ -91,6 +91,8 @@ class MissionRecord:
     leaf_meshes: tuple = ()
     sequence: list = field(default_factory=list)
     surface: dict | None = None
+    unsafe_views: tuple = ()
+    """Candidates excluded because the vehicle's body would touch the plant there."""
 
     @property
     def reconstruction(self) -> tuple[np.ndarray, np.ndarray]:
@@ -143,6 +145,10 @@ def run_mission(s: MissionScenario, cloud: PlantCloud, on_step=None, progress: b
         for j in range(i + 1, m):
             routed[i, j] = routed[j, i] = path_length(route(wps[i].position, wps[j].position, obstacle, rparams))
     cost = routed * (1.0 + s.planner.reserve_margin)
+    # the paper's cylinder puts some views where a real vehicle's body would be inside the foliage
+    body_clear = obstacle.tree.query(np.array([w.position for w in wps]), k=1)[0]
+    rec.unsafe_views = tuple(int(i) for i in np.flatnonzero(body_clear < s.routing.view_clearance))
+    blocked = frozenset(rec.unsafe_views)
     k = intrinsics_of(s)
     rng = np.random.default_rng(s.seed)
     noise = NoiseModel(sigma_per_m2=s.camera.sigma_per_m2) if s.camera.noise else None
@@ -176,6 +182,10 @@ def run_mission(s: MissionScenario, cloud: PlantCloud, on_step=None, progress: b
         rec.timings.setup = time.perf_counter() - t0
         state = problem.initial_state()
         sim_t = 0.0
+        if cands.start in blocked:
+            rec.status = UNSAFE_START
+            rec.detail = f"the start view s1 = {cands.start} is {body_clear[cands.start]:.3f} m from the plant"
+            return rec
         # settle at s1 and capture there
         log = fly(world, body, [plan_leg(start, start, limits_of(vehicle))], ctl, fparams)
         sim_t = _after_flight(rec, log, sim_t)
@@ -186,7 +196,7 @@ def run_mission(s: MissionScenario, cloud: PlantCloud, on_step=None, progress: b
         while rec.status == "RUNNING":
             t = time.perf_counter()
             left = budget - rec.flown_total
-            v = policy.next_view(problem, state, seq[-1], frozenset(seq), left)
+            v = policy.next_view(problem, state, seq[-1], frozenset(seq) | blocked, left)
             rec.timings.planning += time.perf_counter() - t
             if v is None:
                 break

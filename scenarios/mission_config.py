@@ -71,8 +71,11 @@ class VehicleSection:
 
 @dataclass(frozen=True)
 class RoutingSection:
-    clearance: float = 0.06
-    """Metres between the vehicle centre and any plant point while travelling."""
+    clearance: float = 0.08
+    """Metres between the vehicle centre and any plant point while travelling
+    (the Crazyflie-class collision box is 0.11 m square: 0.078 m half-diagonal)."""
+    view_clearance: float = 0.08
+    """Candidate views whose body position is closer than this to the plant are not flown to."""
 
 
 @dataclass(frozen=True)

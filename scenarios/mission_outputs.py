@@ -60,6 +60,8 @@ def summary(rec, partial: bool) -> dict:
         "flown_tour_m": rec.flown_total - rec.landing_flown,
         "planned_total_m": rec.planned_total,
         "chord_total_m": float(sum(r["chord_m"] for r in steps)),
+        "chord_tour_m": _chord_tour(rec, [r["view"] for r in steps]),
+        "unsafe_views": list(rec.unsafe_views),
         "budget_used_pct": 100.0 * (rec.flown_total - rec.landing_flown) / rec.budget,
         "legs": [{k: r[k] for k in ("view", "chord_m", "planned_m", "flown_m")} for r in steps[1:]],
         "f1": main.get("f1"), "precision": main.get("precision"), "recall": main.get("recall"),
@@ -68,6 +70,13 @@ def summary(rec, partial: bool) -> dict:
         "surface": rec.surface,
         "timings_s": asdict(rec.timings),
     })
+
+
+def _chord_tour(rec, views) -> float:
+    """The paper's cost of the views flown: the closed Euclidean tour between camera positions, metres."""
+    from planner.views import distance_matrix, tour_cost
+
+    return tour_cost(distance_matrix(rec.cands.positions), views) if len(views) > 1 else 0.0
 
 
 def steps_csv(rec) -> str:
