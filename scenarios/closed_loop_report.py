@@ -28,12 +28,12 @@ def _key(s: dict) -> tuple[str, str, str]:
 def closed_vs_offline(missions: list[dict], offline_rows: list[dict]) -> str:
     """Per (plant, budget, method): F1 and views offline vs closed loop; chord, planned and flown length."""
     off = {(r["plant"], r["budget"], r["method"]): r for r in offline_rows}
-    lines = ["| plant | budget | method | F1 offline | F1 closed loop | views offline / closed | chord m | planned m | flown m | flown / chord | budget used | status |",
+    lines = ["| plant | budget | method | F1 offline | F1 closed loop | views offline / closed | Euclidean tour m | planned m | flown m | flown / Euclidean | budget used | status |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for s in sorted(missions, key=_key):
         plant, budget, method = _key(s)
         o = off.get((plant, budget, method))
-        chord = s["chord_total_m"] or float("nan")
+        chord = s.get("chord_tour_m") or float("nan")
         f1o = f"{100 * o['f1']:.2f}" if o else "–"
         vo = str(o["views"]) if o else "–"
         lines.append(f"| {plant} | {budget} | {method} | {f1o} | {100 * (s['f1'] or 0):.2f} | {vo} / {s['n_views']} | "
@@ -49,7 +49,7 @@ def method_means(missions: list[dict], offline_rows: list[dict]) -> str:
     for s in missions:
         plant, budget, method = _key(s)
         groups[(budget, method)].append((s, off.get((plant, budget, method))))
-    lines = ["| budget | method | missions | F1 offline | F1 closed loop | views offline / closed | flown / chord | flown / planned | budget used |",
+    lines = ["| budget | method | missions | F1 offline | F1 closed loop | views offline / closed | flown / Euclidean tour | flown / planned | budget used |",
              "|---|---|---|---|---|---|---|---|---|"]
     for (budget, method), items in sorted(groups.items()):
         cl = [s for s, _ in items]
@@ -57,7 +57,7 @@ def method_means(missions: list[dict], offline_rows: list[dict]) -> str:
         lines.append(
             f"| {budget} | {method} | {len(cl)} | {100 * np.mean([o['f1'] for o in of]):.2f} | "
             f"{100 * np.mean([s['f1'] or 0 for s in cl]):.2f} | {np.mean([o['views'] for o in of]):.1f} / "
-            f"{np.mean([s['n_views'] for s in cl]):.1f} | {np.mean([s['flown_tour_m'] / s['chord_total_m'] for s in cl]):.2f} | "
+            f"{np.mean([s['n_views'] for s in cl]):.1f} | {np.mean([s['flown_tour_m'] / s['chord_tour_m'] for s in cl]):.2f} | "
             f"{np.mean([s['flown_tour_m'] / s['planned_total_m'] for s in cl]):.3f} | {np.mean([s['budget_used_pct'] for s in cl]):.1f} % |")
     return "\n".join(lines) + "\n"
 
