@@ -13,6 +13,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Protocol
 
+import math
+
 import numpy as np
 
 from sim.quadrotor import QuadParams, allocation
@@ -50,15 +52,6 @@ class Controller(Protocol):
     def command(self, state, reference: Reference) -> np.ndarray: ...
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cross product of two 3-vectors (np.cross costs ~30 us on these; this ~2 us)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
-
-
-def _vee(m: np.ndarray) -> np.ndarray:
-    return np.array([m[2, 1], m[0, 2], m[1, 0]])
-
-
 def quat_to_rot(q) -> np.ndarray:
     """(3, 3) body-to-world rotation of a quaternion [x, y, z, w]."""
     x, y, z, w = q
@@ -77,30 +70,58 @@ class GeometricController:
     gains: Gains = Gains()
 
     def command(self, state, reference: Reference) -> np.ndarray:
-        """(4,) rotor speed commands, rad/s, for ``state`` (a BodyState) to follow ``reference``."""
+        """(4,) rotor speed commands, rad/s, for ``state`` (a BodyState) to follow ``reference``.
+
+        Written with Python floats: on 3-vectors numpy's per-call overhead was
+        three quarters of the physics loop's time.
+        """
         p, g = self.params, self.gains
-        rot = quat_to_rot(state.quat_xyzw)
-        e_p = state.position - reference.position
-        e_v = state.velocity - reference.velocity
-        acc = -g.kp * e_p - g.kv * e_v + reference.acceleration + np.array([0, 0, G])
+        x, y, z, w = (float(c) for c in state.quat_xyzw)
+        # body-to-world rotation, row-major
+        r00, r01, r02 = 1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)
+        r10, r11, r12 = 2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)
+        r20, r21, r22 = 2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)
+        pos, vel, om = state.position, state.velocity, state.omega
+        rp, rv, ra = reference.position, reference.velocity, reference.acceleration
+        ax = -g.kp * (pos[0] - rp[0]) - g.kv * (vel[0] - rv[0]) + ra[0]
+        ay = -g.kp * (pos[1] - rp[1]) - g.kv * (vel[1] - rv[1]) + ra[1]
+        az = -g.kp * (pos[2] - rp[2]) - g.kv * (vel[2] - rv[2]) + ra[2] + G
         # limit the tilt the controller may ask for
-        horiz = np.linalg.norm(acc[:2])
-        max_h = max(acc[2], 0.2 * G) * np.tan(np.radians(g.max_tilt_deg))
+        horiz = math.hypot(ax, ay)
+        max_h = max(az, 0.2 * G) * math.tan(math.radians(g.max_tilt_deg))
         if horiz > max_h:
-            acc[:2] *= max_h / horiz
-        acc[2] = max(acc[2], 0.2 * G)
-        f_des = p.mass * acc
-        b3 = f_des / np.linalg.norm(f_des)
-        b1c = np.array([np.cos(reference.yaw), np.sin(reference.yaw), 0.0])
-        b2 = _cross(b3, b1c)
-        b2 /= np.linalg.norm(b2)
-        r_des = np.column_stack([_cross(b2, b3), b2, b3])
-        thrust = float(f_des @ rot[:, 2])
-        e_r = 0.5 * _vee(r_des.T @ rot - rot.T @ r_des)
-        omega_b = rot.T @ state.omega
-        omega_des = np.array([0.0, 0.0, reference.yaw_rate])
-        e_w = omega_b - rot.T @ r_des @ omega_des
-        inertia = np.asarray(p.inertia)
-        torque = inertia * (-g.kr * e_r - g.kw * e_w) + _cross(omega_b, inertia * omega_b)
-        rotor_thrust = allocation(p)[1] @ np.array([thrust, torque[0], torque[1], torque[2]])
+            ax, ay = ax * max_h / horiz, ay * max_h / horiz
+        az = max(az, 0.2 * G)
+        fx, fy, fz = p.mass * ax, p.mass * ay, p.mass * az
+        fn = math.sqrt(fx * fx + fy * fy + fz * fz)
+        b3x, b3y, b3z = fx / fn, fy / fn, fz / fn
+        cx, cy = math.cos(reference.yaw), math.sin(reference.yaw)
+        # b2 = b3 x b1c (b1c = (cx, cy, 0)), normalised; b1 = b2 x b3
+        b2x, b2y, b2z = -b3z * cy, b3z * cx, b3x * cy - b3y * cx
+        n2 = math.sqrt(b2x * b2x + b2y * b2y + b2z * b2z)
+        b2x, b2y, b2z = b2x / n2, b2y / n2, b2z / n2
+        b1x, b1y, b1z = b2y * b3z - b2z * b3y, b2z * b3x - b2x * b3z, b2x * b3y - b2y * b3x
+        thrust = fx * r02 + fy * r12 + fz * r22
+        # D = R_des^T R (rows of R_des^T are b1, b2, b3); e_R = vee(D - D^T) / 2
+        d01 = b1x * r01 + b1y * r11 + b1z * r21
+        d02 = b1x * r02 + b1y * r12 + b1z * r22
+        d10 = b2x * r00 + b2y * r10 + b2z * r20
+        d12 = b2x * r02 + b2y * r12 + b2z * r22
+        d20 = b3x * r00 + b3y * r10 + b3z * r20
+        d21 = b3x * r01 + b3y * r11 + b3z * r21
+        erx, ery, erz = 0.5 * (d21 - d12), 0.5 * (d02 - d20), 0.5 * (d10 - d01)
+        # body rates, and the desired yaw rate about the world z axis seen in the body frame
+        wx = r00 * om[0] + r10 * om[1] + r20 * om[2]
+        wy = r01 * om[0] + r11 * om[1] + r21 * om[2]
+        wz = r02 * om[0] + r12 * om[1] + r22 * om[2]
+        yr = reference.yaw_rate
+        # R^T R_des (0, 0, yr): R_des e3 = b3, so this is R^T b3 * yr
+        ewx = wx - (r00 * b3x + r10 * b3y + r20 * b3z) * yr
+        ewy = wy - (r01 * b3x + r11 * b3y + r21 * b3z) * yr
+        ewz = wz - (r02 * b3x + r12 * b3y + r22 * b3z) * yr
+        jx, jy, jz = p.inertia
+        tx = jx * (-g.kr * erx - g.kw * ewx) + (wy * jz * wz - wz * jy * wy)
+        ty = jy * (-g.kr * ery - g.kw * ewy) + (wz * jx * wx - wx * jz * wz)
+        tz = jz * (-g.kr * erz - g.kw * ewz) + (wx * jy * wy - wy * jx * wx)
+        rotor_thrust = allocation(p)[1] @ np.array([thrust, tx, ty, tz])
         return np.sqrt(np.clip(rotor_thrust, 0.0, None) / p.k_f)
