@@ -26,7 +26,6 @@ from flight.mavlink_faults import Faults, add_faults  # noqa: E402
 from flight.mavlink_frames import Home, ned_to_enu  # noqa: E402
 from flight.mavlink_link import GroundLink, LinkParams, Tlog, attach_tlog  # noqa: E402
 from flight.mavlink_mission import CMD_NAV_WAYPOINT, build_mission, write_wpl  # noqa: E402
-from flight.routing import Obstacle, RoutingParams  # noqa: E402
 from flight.trajectory import Waypoint  # noqa: E402
 from scenarios.fly_jobs import limits_of, plan_views  # noqa: E402
 from scenarios.mission_config import MissionScenario, load_scenario  # noqa: E402
@@ -38,26 +37,13 @@ from sim.plant import PLANT_CLASSES, TABLE  # noqa: E402
 def plan_scan(s: MissionScenario, cloud):
     """The scenario's planned closed tour as routed waypoints: (waypoints, is_view, sequence, cands, vehicle)."""
     from planner.policies import PlanningProblem, plan
-    from planner.views import budgets, quarter_cylinder
+    from planner.views import budgets
     from planner.visibility import HPRVisibility
-    from flight.routing import path_length, route
-    from flight.trajectory import camera_waypoint
     from scenarios.mission import make_policy
-    from sim.quadrotor import preset
+    from scenarios.mission_geometry import mission_geometry
 
-    model = cloud.crop_classes(PLANT_CLASSES)
-    model = model.voxel_downsample(s.plant.voxel) if s.plant.voxel else model
-    cands = quarter_cylinder(*model.bounds(), s.views)
-    vehicle = preset(s.vehicle.preset, max_speed=s.vehicle.max_speed, max_accel=s.vehicle.max_accel,
-                     max_jerk=s.vehicle.max_jerk)
-    obstacle = Obstacle.from_points(model.points, cands.centre[:2])
-    rp = RoutingParams(clearance=s.routing.clearance)
-    wps = [camera_waypoint(v.position, v.forward, vehicle.camera_offset) for v in cands.views]
-    m = len(cands)
-    dist = np.zeros((m, m))
-    for i in range(m):
-        for j in range(i + 1, m):
-            dist[i, j] = dist[j, i] = path_length(route(wps[i].position, wps[j].position, obstacle, rp))
+    geo = mission_geometry(s, cloud)
+    model, cands, vehicle, obstacle, rp, dist = geo.model, geo.cands, geo.vehicle, geo.obstacle, geo.routing, geo.routed
     vis = HPRVisibility(model.points, s.planner.hpr_radius, plant_key=model.digest())
     problem = PlanningProblem(model.points, model.leaf_index, cands, tuple(vis.visible(v) for v in cands.views),
                               budgets(cands.radius)[s.planner.budget], dist=dist)

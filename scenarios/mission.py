@@ -17,25 +17,24 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 from scipy.spatial import cKDTree
 
 from flight.control import GeometricController
 from flight.fly import OK, FlyParams, fly
-from flight.routing import Obstacle, RoutingParams, path_length, route
-from flight.trajectory import Waypoint, camera_waypoint, plan_leg
+from flight.trajectory import Waypoint, plan_leg
 from planner.gains import CentroidGain, CountGain
 from planner.policies import Greedy, PlanningProblem, RecedingHorizon
-from planner.views import budgets, quarter_cylinder
+from planner.views import budgets
 from planner.visibility import HPRVisibility, RenderedVisibility
 from scenarios.fly_jobs import limits_of, plan_views
 from scenarios.mission_config import MissionScenario
+from scenarios.mission_geometry import mission_geometry
 from scenarios.rendering import WorldRenderer
 from sim.camera import Intrinsics, NoiseModel, render
 from sim.plant import PLANT_CLASSES, TABLE, PlantCloud
-from sim.quadrotor import QuadrotorBody, WindParams, preset
+from sim.quadrotor import QuadrotorBody, WindParams
 from sim.world import SimWorld
 
 BUDGET_EXCEEDED, COMPLETED, UNSAFE_START = "BUDGET_EXCEEDED", "COMPLETED", "UNSAFE_START"
@@ -128,22 +127,12 @@ def observe(frame, tree: cKDTree, tolerance: float) -> tuple[np.ndarray, np.ndar
 def run_mission(s: MissionScenario, cloud: PlantCloud, on_step=None, progress: bool = True) -> MissionRecord:
     """Fly one closed-loop mission; ``on_step(record)`` is called after every step (partial outputs)."""
     t0 = time.perf_counter()
-    model = cloud.crop_classes(PLANT_CLASSES)
-    model = model.voxel_downsample(s.plant.voxel) if s.plant.voxel else model
+    geo = mission_geometry(s, cloud)
+    model, cands, vehicle, obstacle, rparams = geo.model, geo.cands, geo.vehicle, geo.obstacle, geo.routing
+    wps, routed = list(geo.waypoints), geo.routed
     leaf_mask = model.leaf_index >= 0
-    cands = quarter_cylinder(*model.bounds(), s.views)
     budget = budgets(cands.radius)[s.planner.budget]
     rec = MissionRecord(s, cloud.name, model, cands, budget)
-    vehicle = preset(s.vehicle.preset, max_speed=s.vehicle.max_speed, max_accel=s.vehicle.max_accel,
-                     max_jerk=s.vehicle.max_jerk)
-    obstacle = Obstacle.from_points(model.points, cands.centre[:2])
-    rparams = RoutingParams(clearance=s.routing.clearance)
-    wps = [camera_waypoint(v.position, v.forward, vehicle.camera_offset) for v in cands.views]
-    m = len(cands)
-    routed = np.zeros((m, m))
-    for i in range(m):
-        for j in range(i + 1, m):
-            routed[i, j] = routed[j, i] = path_length(route(wps[i].position, wps[j].position, obstacle, rparams))
     cost = routed * (1.0 + s.planner.reserve_margin)
     # the paper's cylinder puts some views where a real vehicle's body would be inside the foliage
     body_clear = obstacle.tree.query(np.array([w.position for w in wps]), k=1)[0]
