@@ -14,7 +14,7 @@ from flight.mavlink_frames import (Home, enu_to_geodetic, enu_to_ned, geodetic_t
                                    ned_to_enu, yaw_enu_to_heading_deg)
 from flight.mavlink_link import GroundLink, LinkParams, MavlinkTimeout, Tlog, attach_tlog  # noqa: E402
 from flight.mavlink_mission import (CMD_IMAGE_START_CAPTURE, CMD_NAV_LAND, CMD_NAV_TAKEOFF, CMD_NAV_WAYPOINT,  # noqa: E402
-                                    MissionFileError, MissionItem, build_mission, read_wpl, write_wpl)
+                                    MissionFileError, build_mission, read_wpl, write_wpl)
 from flight.mavlink_vehicle import SimVehicle  # noqa: E402
 from flight.trajectory import Limits, Waypoint  # noqa: E402
 from scenarios.mavlink_jobs import free_udp_port  # noqa: E402

@@ -2,7 +2,6 @@
 
 import json
 
-import numpy as np
 
 from scenarios.cli import main
 from sim.plantio import read_plant

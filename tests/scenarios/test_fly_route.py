@@ -5,7 +5,7 @@ import json
 import numpy as np
 
 from scenarios.cli import main
-from scenarios.fly_jobs import fly_route, plan_views
+from scenarios.fly_jobs import plan_views
 from scenarios.plant_jobs import BUNDLED_PLANT
 from scenarios.rerun_log import entity_rows
 from flight.routing import Obstacle, min_clearance

@@ -1,6 +1,5 @@
 """The offline sweep on a reduced scenario: outputs, resume, determinism, scenario validation."""
 
-import json
 
 import pytest
 
