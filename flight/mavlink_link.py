@@ -19,6 +19,7 @@ from pathlib import Path
 
 os.environ.setdefault("MAVLINK20", "1")
 
+import numpy as np  # noqa: E402
 from pymavlink import mavutil  # noqa: E402
 
 from flight.mavlink_mission import MissionItem  # noqa: E402
@@ -200,3 +201,26 @@ class GroundLink:
         self.conn.mav.set_position_target_local_ned_send(t_boot_ms, self.ts, self.tc, mav.MAV_FRAME_LOCAL_NED, mask,
                                                          *map(float, pos_ned), *map(float, vel_ned), *map(float, acc_ned),
                                                          float(yaw), float(yaw_rate))
+
+    def stream_reference(self, legs, rate_hz: float = 20.0, realtime: bool = False, t0: float = 0.0) -> int:
+        """Send the Ruckig reference of ``legs`` as setpoints at ``rate_hz`` (NED, position + velocity +
+        acceleration + yaw).  ``realtime`` paces them on the wall clock (a real vehicle); otherwise they go
+        out as fast as the link takes them (lockstep).  Returns the number sent."""
+        from flight.mavlink_frames import enu_to_ned
+
+        dt, sent, offset = 1.0 / rate_hz, 0, t0
+        start = time.monotonic()
+        for leg in legs:
+            n = int(np.floor(leg.duration * rate_hz + 1e-9))
+            times = [k * dt for k in range(n + 1)]
+            if times[-1] < leg.duration - 1e-9:
+                times.append(leg.duration)  # end exactly where the leg ends
+            for t in times:
+                p, v, a, yaw, yaw_rate, _ = leg.at(t)
+                heading = np.pi / 2 - yaw  # ENU yaw -> NED yaw (clockwise from north)
+                self.send_setpoint(int(1000 * (offset + t)), enu_to_ned(p), enu_to_ned(v), enu_to_ned(a), heading, -yaw_rate)
+                sent += 1
+                if realtime:
+                    time.sleep(max(0.0, start + (offset + t - t0) - time.monotonic()))
+            offset += leg.duration
+        return sent

@@ -64,6 +64,8 @@ class SimVehicle:
         self.sim_t = 0.0
         self._next_tel = self._next_hb = 0.0
         self.captures: list = []
+        self.guided_target = None
+        self.setpoints_received = 0
         self.reached: list[int] = []
         self.flown = 0.0
         self.status = "IDLE"
@@ -173,7 +175,9 @@ class SimVehicle:
         elif t == "COMMAND_LONG":
             self._command(m)
         elif t == "SET_POSITION_TARGET_LOCAL_NED" and self.mode == "GUIDED" and self.armed:
-            self._guided_target = (ned_to_enu([m.x, m.y, m.z]), heading_deg_to_yaw_enu(np.degrees(m.yaw)))
+            # the latest offboard setpoint (ENU position, ENU yaw); flown by fly_guided()
+            self.guided_target = (ned_to_enu([m.x, m.y, m.z]), heading_deg_to_yaw_enu(np.degrees(m.yaw)))
+            self.setpoints_received += 1
 
     def _command(self, m):
         c = int(m.command)
@@ -271,6 +275,14 @@ class SimVehicle:
                                                  [float(q[3]), float(q[0]), float(q[1]), float(q[2])], index, 1,
                                                  f"depth://capture_{index:03d}".encode())
 
+    def fly_guided(self) -> bool:
+        """Fly to the latest GUIDED setpoint (lockstep); False if there is none or the flight failed."""
+        if self.guided_target is None or self.body is None:
+            return False
+        pos, yaw = self.guided_target
+        self.guided_target = None
+        return self._fly_to(np.asarray(pos, float), yaw, self.body.gimbal_target)
+
     def serve(self, wall_timeout: float = 120.0) -> None:
         """Answer the link until the mission has been executed (or ``wall_timeout`` s pass or stop())."""
         end = time.monotonic() + wall_timeout
@@ -283,6 +295,9 @@ class SimVehicle:
             if self.armed and self.mode == "AUTO" and self.mission and self.status == "IDLE" and self.body is not None:
                 self.execute()
                 # keep answering (download after the flight, final heartbeats) until told to stop
+            elif self.armed and self.mode == "GUIDED" and self.guided_target is not None and self.body is not None:
+                self.path = getattr(self, "path", [])
+                self.fly_guided()
         self.finished.set()
 
     def stop(self) -> None:

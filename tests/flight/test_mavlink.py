@@ -165,3 +165,25 @@ def test_auto_without_a_mission_is_refused():
             lk.link.set_mode("AUTO")
     finally:
         lk.close()
+
+
+def test_setpoint_stream_reaches_the_vehicle():
+    from flight.trajectory import plan_leg
+
+    lk = Link()
+    try:
+        lk.link.set_mode("GUIDED")
+        lk.link.arm(True)
+        leg = plan_leg(Waypoint(np.array([0.0, 0.0, 0.5]), 0.0), Waypoint(np.array([0.3, 0.2, 0.6]), np.pi / 2))
+        n = lk.link.stream_reference([leg], rate_hz=20)
+        import time
+
+        deadline = time.monotonic() + 5
+        while lk.vehicle.setpoints_received < n and time.monotonic() < deadline:
+            time.sleep(0.05)
+    finally:
+        lk.close()
+    assert n == int(leg.duration * 20) + 2 and lk.vehicle.setpoints_received == n  # 20 Hz samples + the end
+    pos, yaw = lk.vehicle.guided_target  # the last setpoint: the leg's end, back in ENU
+    np.testing.assert_allclose(pos, [0.3, 0.2, 0.6], atol=1e-6)
+    assert yaw == pytest.approx(np.pi / 2, abs=1e-5)  # float32 on the wire
