@@ -24,6 +24,7 @@ from sim.plantgen import GenParams, generate_plant
 
 def hpr_ms(points, cands, n=4) -> float:
     vis = HPRVisibility(points, cache_dir=False)
+    vis.visible(cands.views[-1])  # warm-up: the first call pays Open3D's import
     t = time.perf_counter()
     for v in cands.views[:n]:
         vis.visible(v)
