@@ -14,6 +14,7 @@ from __future__ import annotations
 import os
 import struct
 import time
+from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -31,6 +32,10 @@ COPTER_MODES = {"STABILIZE": 0, "AUTO": 3, "GUIDED": 4, "LOITER": 5, "RTL": 6, "
 
 class MavlinkTimeout(RuntimeError):
     """An exchange got no (valid) answer within its retries."""
+
+
+class MavlinkConnectError(RuntimeError):
+    """The connection string could not be opened (bad address, port in use, no such device)."""
 
 
 class MavlinkRejected(RuntimeError):
@@ -69,6 +74,49 @@ def attach_tlog(conn, tlog: Tlog) -> None:
 
     conn.write = logged_write
     conn.recv_msg = logged_recv
+
+
+def frame_per_datagram(conn) -> None:
+    """Parse each UDP datagram on its own and drop a partial frame left at its end.
+
+    pymavlink parses UDP as one byte stream, so noise that happens to hold a
+    start marker and a large length byte swallows the next real packets (up
+    to ~280 bytes: a dozen small requests) before its CRC fails.  A sender
+    puts whole frames in each datagram, so a frame that does not finish in
+    its datagram is noise; dropping it loses nothing real.
+    """
+    pending: deque = deque()
+    recv = conn.recv
+
+    def recv_msg():
+        conn.pre_message()
+        if not pending:
+            data = recv()
+            if data:
+                if conn.first_byte:
+                    conn.auto_mavlink_version(data)
+                p = conn.mav
+                pending.extend(p.parse_buffer(data) or [])
+                p.buf, p.buf_index, p.have_prefix_error = bytearray(), 0, False
+                p.expected_length = mav.HEADER_LEN_V1 + 2
+        if not pending:
+            return None
+        m = pending.popleft()
+        conn.post_message(m)
+        return m
+
+    conn.recv_msg = recv_msg
+
+
+def open_connection(address: str, system: int, component: int):
+    """``mavutil.mavlink_connection`` for ``address`` (udpin:/udpout:/tcp:/serial), framed per datagram when UDP."""
+    try:
+        conn = mavutil.mavlink_connection(address, source_system=system, source_component=component)
+    except (OSError, ValueError) as e:
+        raise MavlinkConnectError(f"cannot open MAVLink connection {address!r}: {e}") from e
+    if isinstance(conn, mavutil.mavudp):
+        frame_per_datagram(conn)
+    return conn
 
 
 @dataclass(frozen=True)
@@ -125,14 +173,16 @@ class GroundLink:
         send_count = lambda: self.conn.mav.mission_count_send(self.ts, self.tc, n, mav.MAV_MISSION_TYPE_MISSION)
         req_types = ["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"]
         m = self._exchange("mission upload (MISSION_COUNT)", send_count, req_types)
-        sent_last = send_count
+        sent_last, last_seq = send_count, -1
         while True:
             if m.get_type() == "MISSION_ACK":
                 if m.type != mav.MAV_MISSION_ACCEPTED:
                     raise MavlinkRejected(f"mission upload refused: MISSION_ACK type {m.type}")
-                if n == 0 or sent_last is not send_count:
+                if last_seq == n - 1:
                     return
-                m = self._exchange("mission upload", sent_last, req_types)  # a stale ACK: keep going
+                # an ACK before the last item went out is stale (a late or repeated answer to an earlier
+                # exchange): keep answering requests
+                m = self._exchange("mission upload", sent_last, req_types)
                 continue
             seq = int(m.seq)
             if not 0 <= seq < n:
@@ -144,7 +194,7 @@ class GroundLink:
                                                     it.autocontinue, it.param1, it.param2, it.param3, it.param4,
                                                     it.x, it.y, it.z, mav.MAV_MISSION_TYPE_MISSION)
 
-            sent_last = send_item
+            sent_last, last_seq = send_item, seq
             # the next request (or a repeat, if this item was lost) or the final ACK
             m = self._exchange(f"mission upload (item {seq} of {n})", send_item, req_types)
 

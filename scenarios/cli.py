@@ -16,13 +16,14 @@ from planner.hpr import VisibilityError
 from scenarios.config import ConfigError
 
 try:  # MAVLink errors are user-facing too (a SITL that does not answer)
-    from flight.mavlink_link import MavlinkRejected, MavlinkTimeout
+    from flight.mavlink_link import MavlinkConnectError, MavlinkRejected, MavlinkTimeout
 except ImportError:  # pragma: no cover
-    MavlinkRejected = MavlinkTimeout = ConfigError
+    MavlinkConnectError = MavlinkRejected = MavlinkTimeout = ConfigError
 from sim.plantio import PlantFileError
 from sim.stages import N_STAGES
 
-USER_ERRORS = (PlantFileError, VisibilityError, ConfigError, ValueError, FileNotFoundError, MavlinkTimeout, MavlinkRejected)
+USER_ERRORS = (PlantFileError, VisibilityError, ConfigError, ValueError, FileNotFoundError, MavlinkTimeout, MavlinkRejected,
+               MavlinkConnectError)
 
 
 def _print_table(d: dict, indent: int = 0) -> None:

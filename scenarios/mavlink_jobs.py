@@ -24,7 +24,7 @@ from pymavlink import mavutil  # noqa: E402
 
 from flight.mavlink_faults import Faults, add_faults  # noqa: E402
 from flight.mavlink_frames import Home, ned_to_enu  # noqa: E402
-from flight.mavlink_link import GroundLink, LinkParams, Tlog, attach_tlog  # noqa: E402
+from flight.mavlink_link import GroundLink, LinkParams, Tlog, attach_tlog, open_connection  # noqa: E402
 from flight.mavlink_mission import CMD_NAV_WAYPOINT, build_mission, write_wpl  # noqa: E402
 from flight.trajectory import Waypoint  # noqa: E402
 from scenarios.fly_jobs import limits_of, plan_views  # noqa: E402
@@ -89,7 +89,7 @@ def _start_vehicle(s: MissionScenario, cloud, points, port: int, home: Home, fau
     def run():
         vehicle_params = preset(s.vehicle.preset, max_speed=s.vehicle.max_speed, max_accel=s.vehicle.max_accel,
                                 max_jerk=s.vehicle.max_jerk)
-        conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=1, source_component=1)
+        conn = open_connection(f"udpout:127.0.0.1:{port}", 1, 1)
         box["faults"] = add_faults(conn, faults, np.random.default_rng([seed, 2])) if faults.any else {}
         k = intrinsics_of(s)
         rng = np.random.default_rng(seed)
@@ -127,10 +127,10 @@ def dry_run(scenario_path, out: Path, connect: str | None = None, faults: Faults
     th = box = None
     if connect is None:
         port = free_udp_port()
-        gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255, source_component=190)
+        gcs = open_connection(f"udpin:127.0.0.1:{port}", 255, 190)
         th, box = _start_vehicle(s, cloud, points, port, home, faults, s.seed)
     else:
-        gcs = mavutil.mavlink_connection(connect, source_system=255, source_component=190)
+        gcs = open_connection(connect, 255, 190)
     tlog = Tlog(out / "dry_run.tlog")
     attach_tlog(gcs, tlog)
     gcs_faults = add_faults(gcs, faults, np.random.default_rng([s.seed, 3])) if faults.any else {}

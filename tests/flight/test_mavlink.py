@@ -2,6 +2,7 @@
 
 import os
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -12,7 +13,8 @@ from pymavlink import mavutil  # noqa: E402
 from flight.mavlink_faults import Faults, add_faults  # noqa: E402
 from flight.mavlink_frames import (Home, enu_to_geodetic, enu_to_ned, geodetic_to_enu, heading_deg_to_yaw_enu,  # noqa: E402
                                    ned_to_enu, yaw_enu_to_heading_deg)
-from flight.mavlink_link import GroundLink, LinkParams, MavlinkTimeout, Tlog, attach_tlog  # noqa: E402
+from flight.mavlink_link import (GroundLink, LinkParams, MavlinkTimeout, Tlog, attach_tlog, frame_per_datagram,
+                                 open_connection)  # noqa: E402
 from flight.mavlink_mission import (CMD_IMAGE_START_CAPTURE, CMD_NAV_LAND, CMD_NAV_TAKEOFF, CMD_NAV_WAYPOINT,  # noqa: E402
                                     MissionFileError, build_mission, read_wpl, write_wpl)
 from flight.mavlink_vehicle import SimVehicle  # noqa: E402
@@ -70,8 +72,8 @@ class Link:
 
     def __init__(self, faults=Faults(), seed=0, tlog=None):
         port = free_udp_port()
-        self.gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255, source_component=190)
-        self.vconn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=1, source_component=1)
+        self.gcs = open_connection(f"udpin:127.0.0.1:{port}", 255, 190)
+        self.vconn = open_connection(f"udpout:127.0.0.1:{port}", 1, 1)
         if tlog:
             attach_tlog(self.gcs, tlog)
         if faults.any:
@@ -92,6 +94,32 @@ class Link:
 
 def sixty_items():
     return build_mission([Waypoint(np.array([0.3, 0.01 * k, 0.2]), 0.1 * k, 0.1) for k in range(19)])
+
+
+def _noise_then_heartbeats(framed: bool) -> int:
+    """A noise datagram whose bytes start a 255-byte MAVLink 2 frame, then ten heartbeats; how many arrive."""
+    port = free_udp_port()
+    rx = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255)
+    tx = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=1)
+    if framed:
+        frame_per_datagram(rx)
+    try:
+        tx.write(bytes([0xFD, 255, 0, 0, 7, 1, 1]))
+        for _ in range(10):
+            tx.mav.heartbeat_send(2, 3, 0, 0, 0)
+        got, end = 0, time.monotonic() + 1.0
+        while time.monotonic() < end and got < 10:
+            m = rx.recv_match(type="HEARTBEAT", blocking=True, timeout=0.1)
+            got += m is not None
+        return got
+    finally:
+        rx.close()
+        tx.close()
+
+
+def test_noise_datagram_does_not_swallow_the_packets_after_it():
+    assert _noise_then_heartbeats(framed=False) < 10  # plain pymavlink: the bogus frame eats real packets
+    assert _noise_then_heartbeats(framed=True) == 10
 
 
 @pytest.mark.parametrize("faults", [Faults(), Faults(loss=0.2), Faults(duplicate=0.2, reorder=0.2, garbage=0.1)],
@@ -130,6 +158,29 @@ def test_vehicle_that_stops_answering_mid_upload(monkeypatch):
             lk.link.upload(sixty_items())
         # nothing half-applied: the vehicle still holds the first mission
         assert len(lk.vehicle.mission) == len(first) and all(a.same_as(b) for a, b in zip(first, lk.vehicle.mission))
+    finally:
+        lk.close()
+
+
+def test_a_late_ack_mid_upload_does_not_end_it():
+    """A MISSION_ACK that arrives while items are still going out (a late answer to the earlier clear)
+    must not make the ground think the upload is done."""
+    lk = Link()
+    try:
+        lk.link.clear()
+        real = lk.vehicle.handle
+        seen = {"n": 0}
+
+        def late_ack(m):
+            if m.get_type() == "MISSION_ITEM_INT":
+                seen["n"] += 1
+                if seen["n"] == 5:
+                    lk.vehicle._mission_ack()  # the stale one, just before the real request for item 5
+            real(m)
+
+        lk.vehicle.handle = late_ack
+        lk.link.upload(sixty_items())
+        assert len(lk.vehicle.mission) == 60
     finally:
         lk.close()
 
