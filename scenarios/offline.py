@@ -14,7 +14,7 @@ from __future__ import annotations
 import json
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -24,7 +24,7 @@ from planner.oracle import solve_oracle
 from planner.policies import Greedy, PlanningProblem, RecedingHorizon, plan
 from planner.views import budgets, quarter_cylinder
 from planner.visibility import Frustum, HPRVisibility
-from scenarios.config import OfflineScenario
+from scenarios.config import BUDGET_NAMES, OfflineScenario
 from scenarios.metrics import f1_sensitivity
 from sim.atomicio import write_json_atomic
 from sim.plant import PLANT_CLASSES, PlantCloud
@@ -95,65 +95,83 @@ def _policy(method: str, s: OfflineScenario):
     raise ValueError(method)
 
 
-def run_plant(spec: dict, s: OfflineScenario, out_dir: str) -> list[dict]:
-    """All pending (budget, method) runs of one plant; each result written as it finishes."""
-    out = Path(out_dir)
-    pending = [(b, m) for b in s.planner.budgets for m in s.planner.methods
-               if not run_path(out, spec["name"], b, m).exists()]
-    if not pending:
-        return []
+@dataclass(frozen=True)
+class PreparedPlant:
+    """What every run of one plant shares: the model, the candidates, per-view visibility and the reference."""
+    model: PlantCloud
+    cands: object
+    """:class:`planner.views.CandidateSet` of the model."""
+    visible: tuple
+    """Per candidate view, (K,) int indices into ``model`` it sees."""
+    reference: np.ndarray
+    """(G, 3) float64, metres, world: leaf points visible from some candidate (the F1 reference)."""
+    seconds_visibility: float
+
+
+def prepare_plant(spec: dict, s: OfflineScenario) -> PreparedPlant:
     t0 = time.perf_counter()
     cloud = load_cloud(spec)
     model = model_of(cloud, s.plants.voxel)
     cands = quarter_cylinder(*model.bounds(), s.views)
     visible = visible_sets(cloud, model, cands, s)
-    t_vis = time.perf_counter() - t0
-    leaf = model.leaf_index >= 0
     seen_any = np.zeros(len(model), bool)
     for v in visible:
         seen_any[v] = True
-    reference = model.points[seen_any & leaf]  # G: leaf points visible from some candidate
-    results = []
-    for bname, bval in budgets(cands.radius).items():
-        if bname not in s.planner.budgets:
-            continue
-        problem = PlanningProblem(model.points, model.leaf_index, cands, visible, bval)
-        for method in s.planner.methods:
-            path = run_path(out, spec["name"], bname, method)
-            if path.exists():
-                continue
-            t1 = time.perf_counter()
-            oracle = None
-            if method == "oracle":
-                # the heuristics' tours guard against a time limit that ends on a poor incumbent
-                heur = tuple(plan(problem, _policy(m, s)).sequence for m in ("attention", "cig", "rh-cig"))
-                result, info = solve_oracle(problem, time_limit=s.planner.oracle_time_limit, incumbents=heur)
-                oracle = asdict(info)
-            else:
-                result = plan(problem, _policy(method, s))
-            t_plan = time.perf_counter() - t1
-            observed = result.state.observed & leaf
-            recon = model.points[observed]
-            tol = s.metrics.f1_tolerance
-            scores = f1_sensitivity(recon, reference, sorted(set(F1_SENSITIVITY) | {tol}))
-            f1 = {f"{d * 1e3:g}mm": asdict(scores[d]) for d in F1_SENSITIVITY}
-            main = scores[tol]
-            row = {
-                "plant": spec["name"], "cultivar": spec.get("cultivar"), "stage": spec.get("stage"),
-                "budget": bname, "budget_m": bval, "method": method,
-                "sequence": list(result.sequence), "views": len(result.sequence),
-                "tour_length_m": result.tour_length, "budget_used": result.budget_used,
-                "covered_leaf_points": int(observed.sum()), "reference_points": int(len(reference)),
-                "model_points": int(len(model)), "f1": main.f1, "precision": main.precision, "recall": main.recall,
-                "f1_tolerance_m": s.metrics.f1_tolerance, "f1_sensitivity": f1, "oracle": oracle,
-                "seconds_plan": t_plan, "seconds_visibility_plant": t_vis,
-            }
-            if s.metrics.surface:
-                from scenarios.metrics import plant_surface_metrics
+    reference = model.points[seen_any & (model.leaf_index >= 0)]
+    return PreparedPlant(model, cands, visible, reference, time.perf_counter() - t0)
 
-                row["surface"] = plant_surface_metrics(model.points, model.leaf_index, result.state.observed).to_dict()
-            write_json_atomic(path, row)
-            results.append(row)
+
+def run_method(spec: dict, s: OfflineScenario, pp: PreparedPlant, bname: str, method: str) -> dict:
+    """One (plant, budget, method) run on a prepared plant: the result row (plain values)."""
+    model, leaf = pp.model, pp.model.leaf_index >= 0
+    bval = budgets(pp.cands.radius)[bname]
+    problem = PlanningProblem(model.points, model.leaf_index, pp.cands, pp.visible, bval)
+    t1 = time.perf_counter()
+    oracle = None
+    if method == "oracle":
+        # the heuristics' tours guard against a time limit that ends on a poor incumbent
+        heur = tuple(plan(problem, _policy(m, s)).sequence for m in ("attention", "cig", "rh-cig"))
+        result, info = solve_oracle(problem, time_limit=s.planner.oracle_time_limit, incumbents=heur)
+        oracle = asdict(info)
+    else:
+        result = plan(problem, _policy(method, s))
+    t_plan = time.perf_counter() - t1
+    observed = result.state.observed & leaf
+    recon = model.points[observed]
+    tol = s.metrics.f1_tolerance
+    scores = f1_sensitivity(recon, pp.reference, sorted(set(F1_SENSITIVITY) | {tol}))
+    f1 = {f"{d * 1e3:g}mm": asdict(scores[d]) for d in F1_SENSITIVITY}
+    main = scores[tol]
+    row = {
+        "plant": spec["name"], "cultivar": spec.get("cultivar"), "stage": spec.get("stage"),
+        "budget": bname, "budget_m": bval, "method": method,
+        "sequence": list(result.sequence), "views": len(result.sequence),
+        "tour_length_m": result.tour_length, "budget_used": result.budget_used,
+        "covered_leaf_points": int(observed.sum()), "reference_points": int(len(pp.reference)),
+        "model_points": int(len(model)), "f1": main.f1, "precision": main.precision, "recall": main.recall,
+        "f1_tolerance_m": s.metrics.f1_tolerance, "f1_sensitivity": f1, "oracle": oracle,
+        "seconds_plan": t_plan, "seconds_visibility_plant": pp.seconds_visibility,
+    }
+    if s.metrics.surface:
+        from scenarios.metrics import plant_surface_metrics
+
+        row["surface"] = plant_surface_metrics(model.points, model.leaf_index, result.state.observed).to_dict()
+    return row
+
+
+def run_plant(spec: dict, s: OfflineScenario, out_dir: str) -> list[dict]:
+    """All pending (budget, method) runs of one plant; each result written as it finishes."""
+    out = Path(out_dir)
+    pending = [(b, m) for b in BUDGET_NAMES if b in s.planner.budgets for m in s.planner.methods
+               if not run_path(out, spec["name"], b, m).exists()]
+    if not pending:
+        return []
+    pp = prepare_plant(spec, s)
+    results = []
+    for bname, method in pending:
+        row = run_method(spec, s, pp, bname, method)
+        write_json_atomic(run_path(out, spec["name"], bname, method), row)
+        results.append(row)
     return results
 
 
