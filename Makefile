@@ -1,5 +1,5 @@
 # The two commands of the README.  Each makes .venv if missing, installs the
-# package with its dev extra, and checks the one system library Open3D needs.
+# package with its dev and dask extras, and checks the one system library Open3D needs.
 VENV   ?= .venv
 PYTHON ?= python3
 PY     := $(VENV)/bin/python
@@ -19,7 +19,7 @@ bench: $(STAMP)
 
 $(STAMP): pyproject.toml | syslibs
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[dev]'
+	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[dev,dask]'
 	@touch $(STAMP)
 
 # Open3D links against libusb-1.0 (Debian/Ubuntu package libusb-1.0-0).

@@ -22,7 +22,10 @@ except ImportError:  # pragma: no cover
 from sim.plantio import PlantFileError
 from sim.stages import N_STAGES
 
-USER_ERRORS = (PlantFileError, VisibilityError, ConfigError, ValueError, FileNotFoundError, MavlinkTimeout, MavlinkRejected,
+from scenarios.sweep_exec import ExecutorError  # noqa: E402
+from scenarios.sweep_store import StoreError  # noqa: E402
+
+USER_ERRORS = (ExecutorError, StoreError, PlantFileError, VisibilityError, ConfigError, ValueError, FileNotFoundError, MavlinkTimeout, MavlinkRejected,
                MavlinkConnectError)
 
 
@@ -151,6 +154,27 @@ def _cmd_compare(a) -> None:
     print(compare(a.runs))
 
 
+def _cmd_sweep(a) -> dict:
+    from scenarios.sweep_jobs import run_sweep, sweep_status
+
+    if len(a.target) == 2 and a.target[0] == "status":
+        return sweep_status(a.target[1], a.out, a.set or [])
+    if len(a.target) != 1 or a.target[0] == "status":
+        raise ValueError("use: leafnbv sweep SPEC [options]  or  leafnbv sweep status SPEC")
+    r = run_sweep(a.target[0], a.out, a.executor, a.workers, a.scheduler, a.retry_failed, a.set or [],
+                  progress=not a.json)
+    if r["pending"] or r["failed"]:
+        print(f"{r['done']} of {r['runs']} runs done, {r['failed']} failed, {r['pending']} pending"
+              + (" (run again with --retry-failed to retry the failures)" if r["failed"] else ""), file=sys.stderr)
+    return r
+
+
+def _cmd_report(a) -> dict:
+    from scenarios.sweep_jobs import sweep_report
+
+    return sweep_report(a.spec, a.out, a.set or [])
+
+
 def _cmd_mavlink_export(a) -> dict:
     from scenarios.mavlink_jobs import export
 
@@ -248,6 +272,25 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_ = sub.add_parser("compare", help="side-by-side table of run folders")
     cmp_.add_argument("runs", nargs="+", help="run folders holding summary.json")
     cmp_.set_defaults(func=_cmd_compare)
+
+    sw = sub.add_parser("sweep", help="run a sweep (scenario + axes) on processes or a Dask cluster; resumable",
+                        description="leafnbv sweep SPEC runs (or resumes) a sweep; leafnbv sweep status SPEC counts "
+                                    "done / failed / pending runs in its store.")
+    sw.add_argument("target", nargs="+", metavar="[status] SPEC", help="a sweep TOML (or any scenario TOML)")
+    sw.add_argument("--out", default=None, help="sweep folder: sweep.sqlite and runs/<id>/ (default runs/SPEC)")
+    sw.add_argument("--executor", choices=["auto", "inprocess", "process", "dask"], default="auto",
+                    help="auto: dask with --scheduler, else a process pool (in-process with --workers 1)")
+    sw.add_argument("--workers", type=int, default=2, help="processes, or LocalCluster workers (default 2)")
+    sw.add_argument("--scheduler", default=None, help="a Dask scheduler, e.g. tcp://host:8786 (needs leafnbv[dask])")
+    sw.add_argument("--retry-failed", action="store_true", help="run the runs that failed before again")
+    sw.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE", help="override a base scenario value")
+    sw.set_defaults(func=_cmd_sweep)
+
+    rp = sub.add_parser("report", help="paper-style tables, F1 figure and a CSV of a sweep, from its store")
+    rp.add_argument("spec", help="the sweep TOML")
+    rp.add_argument("--out", default=None, help="sweep folder (default runs/SPEC)")
+    rp.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE")
+    rp.set_defaults(func=_cmd_report)
 
     mv = sub.add_parser("mavlink", help="MAVLink: export a planned scan, dry-run it against a (simulated) vehicle")
     mvs = mv.add_subparsers(dest="mavlink_cmd", required=True)

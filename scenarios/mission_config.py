@@ -187,6 +187,8 @@ def load_scenario(path, overrides=()):
         if bad:
             raise ConfigError(f"{src} [grid]: unknown method or budget '{bad[0]}'")
         return kind, ClosedLoopGrid(grid, parse_mission(data, src))
+    if kind == "sweep":
+        raise ConfigError(f"{src}: a sweep file: run it with `leafnbv sweep {src}`")
     raise ConfigError(f"{src}: 'kind' must be 'mission', 'closed_loop_grid' or 'offline', got {kind!r}")
 
 

@@ -115,7 +115,11 @@ def figure_f1(rows, path) -> Path:
         ax.set_xlabel("growth stage")
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel("F1 (%)")
-    axes[0][-1].legend(fontsize=8)
+    if axes[0][-1].get_legend_handles_labels()[0]:
+        axes[0][-1].legend(fontsize=8)
+    else:  # plants read from files carry no growth stage
+        for ax in axes[0]:
+            ax.text(0.5, 0.5, "no runs with a growth stage", ha="center", va="center", transform=ax.transAxes)
     fig.tight_layout()
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=120, format="png")

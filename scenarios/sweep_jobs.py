@@ -1,0 +1,151 @@
+"""``leafnbv sweep``, ``leafnbv sweep status`` and ``leafnbv report``: a sweep's runs, their store, their tables.
+
+The driver expands the sweep, adopts results that finished on disk but were
+never recorded, skips every run already done (and, unless asked to retry,
+every run that failed), hands the rest to an executor and records each
+outcome in the store the moment it arrives.  Stopping it at any point
+(Ctrl-C, a kill, a crashed worker) loses no finished run; starting it again
+resumes.
+"""
+
+from __future__ import annotations
+
+from collections import Counter, defaultdict
+from pathlib import Path
+
+from scenarios.sweep_spec import Sweep, load_sweep
+from scenarios.sweep_store import ResultStore
+
+
+def default_out(spec_path) -> Path:
+    return Path("runs") / Path(spec_path).stem
+
+
+def run_sweep(spec_path, out=None, executor: str = "auto", workers: int = 2, scheduler: str | None = None,
+              retry_failed: bool = False, overrides=(), progress: bool = True, on_outcome=None, executor_obj=None) -> dict:
+    """Run (or resume) a sweep.  ``on_outcome(outcome, executor)`` is called after each outcome is stored."""
+    from scenarios.sweep_exec import make_executor
+
+    sw = load_sweep(spec_path, overrides)
+    out = Path(out) if out else default_out(spec_path)
+    store = ResultStore(out)
+    adopted = store.adopt_finished(sw.runs)
+    done, failed = store.done_ids(), store.failed_ids()
+    todo = [r for r in sw.runs if r.id not in done and (retry_failed or r.id not in failed)]
+    by_id = {r.id: r for r in sw.runs}
+    ex = executor_obj or make_executor(executor, out, workers, scheduler)
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(sw.runs), initial=len(sw.runs) - len(todo), desc=f"sweep {sw.path.stem} [{ex.name}]",
+                   unit="run", smoothing=0.1)
+    counts = Counter()
+    try:
+        for outcome in ex.run(batches(todo)):
+            store.record(by_id[outcome.id], outcome)
+            counts["done" if outcome.ok else "failed"] += 1
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix(failed=counts["failed"])
+            if on_outcome is not None:
+                on_outcome(outcome, ex)
+    finally:
+        if bar is not None:
+            bar.close()
+        if executor_obj is None:
+            ex.close()
+    st = sweep_status(spec_path, out, overrides, sw=sw)
+    return {"out": str(out), "executor": ex.name, "ran": sum(counts.values()), "adopted": adopted,
+            "failed_now": counts["failed"], **{k: st[k] for k in ("runs", "done", "failed", "pending")}}
+
+
+def batches(runs, max_runs: int = 12) -> list[list[tuple[str, dict]]]:
+    """Runs grouped by what they share (in first-seen order), cut to at most ``max_runs`` per batch."""
+    groups: dict[str, list] = {}
+    for r in runs:
+        groups.setdefault(r.group or r.id, []).append((r.id, r.config))
+    return [g[k:k + max_runs] for g in groups.values() for k in range(0, len(g), max_runs)]
+
+
+def sweep_status(spec_path, out=None, overrides=(), sw: Sweep | None = None) -> dict:
+    """Counts of done / failed / pending runs of the sweep, and the failures' first error lines."""
+    sw = sw or load_sweep(spec_path, overrides)
+    out = Path(out) if out else default_out(spec_path)
+    store = ResultStore(out)
+    ids = [r.id for r in sw.runs]
+    rows = {r["id"]: r for r in store.rows(ids)}
+    done = sum(1 for i in ids if i in rows and rows[i]["status"] == "done")
+    failed = [rows[i] for i in ids if i in rows and rows[i]["status"] == "failed"]
+    pending_adoptable = sum(1 for r in sw.runs if r.id not in rows and
+                            (out / "runs" / r.id / "result.json").exists())
+    st = {"sweep": str(sw.path), "store": str(store.path), "runs": len(ids), "done": done, "failed": len(failed),
+          "pending": len(ids) - done - len(failed), "merged_duplicates": sw.duplicates}
+    if pending_adoptable:
+        st["finished_not_recorded"] = pending_adoptable
+    if failed:
+        st["failures"] = {f["id"]: f"{_label(f['axes'])}: {(f['error'] or '').splitlines()[0]} "
+                                   f"(attempts {f['attempts']})" for f in failed[:20]}
+    return st
+
+
+def _label(axes: dict) -> str:
+    return ", ".join(f"{k}={v}" for k, v in axes.items())
+
+
+def paper_row(rec: dict) -> dict:
+    """A store row as the offline report's row (plant, cultivar, stage, budget, method, f1 ...)."""
+    res, ax = rec["result"], rec["axes"]
+    if rec["kind"] == "offline":
+        return dict(res)
+    plant = rec["config"]["scenario"]["plant"]
+    return {"plant": ax["plant"], "cultivar": None if plant["file"] else plant["cultivar"],
+            "stage": None if plant["file"] else plant["stage"], "budget": ax["budget"], "method": ax["method"],
+            "budget_m": res["budget_m"], "views": res["n_views"], "tour_length_m": res["flown_tour_m"],
+            "budget_used": res["budget_used_pct"] / 100.0, "reference_points": res["reference_points"],
+            "covered_leaf_points": res["reconstruction_points"], "f1": res["f1"] or 0.0,
+            "precision": res["precision"] or 0.0, "recall": res["recall"] or 0.0,
+            "seconds_plan": res["timings_s"].get("planning", 0.0), "surface": res.get("surface"),
+            "status": res["status"]}
+
+
+def sweep_report(spec_path, out=None, overrides=()) -> dict:
+    """Paper-style tables and F1 figure from the store, one set per combination of the explicit axes."""
+    import csv
+    import io
+
+    from scenarios.report import write_reports
+    from sim.atomicio import write_text_atomic
+
+    sw = load_sweep(spec_path, overrides)
+    out = Path(out) if out else default_out(spec_path)
+    order = {r.id: k for k, r in enumerate(sw.runs)}
+    recs = sorted(ResultStore(out).rows(order, status="done"), key=lambda rec: order[rec["id"]])
+    if not recs:
+        raise FileNotFoundError(f"{out}: no finished runs of {sw.path} in the store (run `leafnbv sweep {sw.path}` first)")
+    groups = defaultdict(list)
+    for rec in recs:
+        groups[tuple((k, rec["axes"][k]) for k in sw.axis_names)].append(paper_row(rec))
+    report = out / "report"
+    written = {}
+    for key, rows in sorted(groups.items(), key=lambda kv: str(kv[0])):
+        name = "__".join(f"{k}={v}" for k, v in key) or "all"
+        written[name] = write_reports(rows, report / _safe(name))["tables"][0]
+    # every run with its axes, one CSV for pandas / spreadsheets
+    axis_cols = list(dict.fromkeys(k for rec in recs for k in rec["axes"]))
+    value_cols = ["f1", "precision", "recall", "views", "tour_length_m", "budget_m", "budget_used", "seconds_plan"]
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(["id", *axis_cols, *value_cols, "seconds", "host"])
+    for rec in recs:
+        row = paper_row(rec)
+        w.writerow([rec["id"], *(rec["axes"].get(k) for k in axis_cols), *(row.get(k) for k in value_cols),
+                    rec["seconds"], rec["host"]])
+    write_text_atomic(report / "runs.csv", buf.getvalue())
+    st = sweep_status(spec_path, out, overrides, sw=sw)
+    return {"report": str(report), "groups": written, "runs_in_report": len(recs), "pending": st["pending"],
+            "failed": st["failed"], "csv": str(report / "runs.csv")}
+
+
+def _safe(name: str) -> str:
+    return "".join(c if c.isalnum() or c in "=._-" else "_" for c in name)
