@@ -1,7 +1,6 @@
 """Sweeps: expansion and stable ids, the results store, executors agreeing, killed workers and sweeps losing nothing."""
 
 import json
-import multiprocessing
 import os
 import signal
 import sqlite3
@@ -144,9 +143,9 @@ def test_a_killed_pool_worker_loses_and_duplicates_nothing(tmp_path):
 
     def kill_one(outcome, ex):
         if not killed:
-            child = multiprocessing.active_children()[0]
-            os.kill(child.pid, signal.SIGKILL)
-            killed.append(child.pid)
+            pid = next(iter(ex._pool._processes))  # one of this pool's worker processes
+            os.kill(pid, signal.SIGKILL)
+            killed.append(pid)
 
     r = run_sweep(spec, tmp_path / "out", progress=False, on_outcome=kill_one, executor_obj=pool)
     assert killed and pool.restarts >= 1
