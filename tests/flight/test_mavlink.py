@@ -70,7 +70,7 @@ def test_wpl_round_trip_is_exact(tmp_path, frame):
 class Link:
     """A ground connection and a protocol-only simulated vehicle on UDP loopback."""
 
-    def __init__(self, faults=Faults(), seed=0, tlog=None):
+    def __init__(self, faults=Faults(), seed=0, tlog=None, world=None, body=None, limits=Limits()):
         port = free_udp_port()
         self.gcs = open_connection(f"udpin:127.0.0.1:{port}", 255, 190)
         self.vconn = open_connection(f"udpout:127.0.0.1:{port}", 1, 1)
@@ -79,7 +79,7 @@ class Link:
         if faults.any:
             add_faults(self.gcs, faults, np.random.default_rng([seed, 1]))
             add_faults(self.vconn, faults, np.random.default_rng([seed, 2]))
-        self.vehicle = SimVehicle(self.vconn, None, None, Home(), Limits())
+        self.vehicle = SimVehicle(self.vconn, world, body, Home(), limits)
         self.thread = threading.Thread(target=self.vehicle.serve, kwargs={"wall_timeout": 60}, daemon=True)
         self.thread.start()
         self.link = GroundLink(self.gcs, 1, 1, LinkParams(timeout=0.2, retries=12))
@@ -227,8 +227,6 @@ def test_setpoint_stream_reaches_the_vehicle():
         lk.link.arm(True)
         leg = plan_leg(Waypoint(np.array([0.0, 0.0, 0.5]), 0.0), Waypoint(np.array([0.3, 0.2, 0.6]), np.pi / 2))
         n = lk.link.stream_reference([leg], rate_hz=20)
-        import time
-
         deadline = time.monotonic() + 5
         while lk.vehicle.setpoints_received < n and time.monotonic() < deadline:
             time.sleep(0.05)
@@ -238,3 +236,39 @@ def test_setpoint_stream_reaches_the_vehicle():
     pos, yaw = lk.vehicle.guided_target  # the last setpoint: the leg's end, back in ENU
     np.testing.assert_allclose(pos, [0.3, 0.2, 0.6], atol=1e-6)
     assert yaw == pytest.approx(np.pi / 2, abs=1e-5)  # float32 on the wire
+
+
+def test_guided_setpoints_fly_the_vehicle_and_telemetry_reports_it():
+    """End to end: GUIDED + armed, a streamed Ruckig reference flies the simulated body in pybullet to the
+    leg's end, and the ground hears LOCAL_POSITION_NED (NED) saying so."""
+    from flight.trajectory import plan_leg
+    from sim.quadrotor import QuadrotorBody, preset
+    from sim.world import SimWorld
+
+    start, goal = np.array([0.0, 0.0, 0.5]), np.array([0.3, 0.2, 0.6])
+    with SimWorld() as world:
+        p = preset("crazyflie")
+        body = QuadrotorBody(world, p, start, 0.0)
+        lk = Link(world=world, body=body, limits=Limits(p.max_speed, p.max_accel, p.max_jerk, p.max_yaw_rate))
+        try:
+            lk.link.set_mode("GUIDED")
+            lk.link.arm(True)
+            leg = plan_leg(Waypoint(start, 0.0), Waypoint(goal, np.pi / 2))
+            n = lk.link.stream_reference([leg], rate_hz=20)
+            heard, deadline = None, time.monotonic() + 30
+            v = lk.vehicle
+            while time.monotonic() < deadline and not (v.setpoints_received == n and v.guided_target is None):
+                time.sleep(0.01)  # until the vehicle has taken the last setpoint (the leg's end) as its target
+            while time.monotonic() < deadline:
+                m = lk.gcs.recv_match(type="LOCAL_POSITION_NED", blocking=True, timeout=0.2)
+                if m is not None:
+                    heard = np.array([m.x, m.y, m.z])
+                    at_rest = np.linalg.norm([m.vx, m.vy, m.vz]) < 0.01
+                    if at_rest and np.linalg.norm(ned_to_enu(heard) - goal) < 0.002:
+                        break
+        finally:
+            lk.close()  # joins the vehicle thread: the body is read only after it stopped flying
+        reached = body.state().position
+    assert np.linalg.norm(reached - goal) < 0.005, reached
+    assert heard is not None and np.linalg.norm(ned_to_enu(heard) - goal) < 0.005, heard
+    assert lk.vehicle.flown >= np.linalg.norm(goal - start) - 1e-3 and lk.vehicle.status == "IDLE"
