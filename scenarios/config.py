@@ -94,7 +94,7 @@ def _coerce(where: str, key: str, value, default):
         out = tuple(value)
         if inner is not None and not all(isinstance(v, inner) and not isinstance(v, bool) or (inner is float and isinstance(v, int)) for v in out):
             raise ConfigError(f"{where}: '{key}' must be a list of {inner.__name__}, got {value!r}")
-        return out
+        return tuple(float(v) for v in out) if inner is float else out  # [0, 90] is [0.0, 90.0]
     if want is bool:
         if not isinstance(value, bool):
             raise ConfigError(f"{where}: '{key}' must be true or false, got {value!r}")

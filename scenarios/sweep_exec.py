@@ -9,8 +9,8 @@ is the executor's business:
 - :class:`InProcess`: one after the other in this process (for debugging:
   breakpoints and tracebacks work).
 - :class:`ProcessPool`: a local ``ProcessPoolExecutor``.  If a worker process
-  dies (killed, out of memory), the pool is rebuilt and the runs still in
-  flight are submitted again, up to ``max_restarts`` times.
+  dies (killed, out of memory), the pool is rebuilt; the runs that were in
+  flight are retried alone, and one that kills its worker again is failed.
 - :class:`DaskExecutor`: ``dask.distributed`` (an optional extra, imported only
   here): a scheduler address for a real cluster, or a ``LocalCluster``.  Dask
   reschedules the tasks of a worker that dies; a task that keeps killing
@@ -19,11 +19,14 @@ is the executor's business:
 
 from __future__ import annotations
 
+import os
+import uuid
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
+from pathlib import Path
 from typing import Iterable, Iterator, Protocol
 
-from scenarios.sweep_store import Outcome
+from scenarios.sweep_store import Outcome, finished_outcome, started_file
 from scenarios.sweep_worker import attempt_batch
 
 
@@ -54,49 +57,85 @@ class InProcess:
         pass
 
 
+def _ignore_sigint() -> None:
+    """Pool workers leave Ctrl-C to the driver (which stops them), instead of each printing a traceback."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 class ProcessPool:
+    """A local process pool.  When a worker dies, the pool is rebuilt; the runs that were in flight are
+    then tried one at a time in a pool of their own, so a run that kills its worker every time (a crash
+    in native code, out of memory) is found, recorded as failed, and does not stop the sweep."""
+
     name = "process pool"
 
-    def __init__(self, out: str, workers: int = 2, max_restarts: int = 3):
-        self.out, self.workers, self.max_restarts = str(out), workers, max_restarts
+    def __init__(self, out: str, workers: int = 2):
+        self.out, self.workers = str(out), workers
         self.restarts = 0
         self._pool: ProcessPoolExecutor | None = None
+
+    def _start(self, workers: int) -> ProcessPoolExecutor:
+        self._pool = ProcessPoolExecutor(max_workers=workers, initializer=_ignore_sigint)
+        return self._pool
+
+    def _stop(self, wait_for_runs: bool) -> None:
+        pool, self._pool = self._pool, None
+        if pool is None:
+            return
+        if not wait_for_runs:  # Ctrl-C or a lost worker: do not wait for the runs still going
+            for proc in list((getattr(pool, "_processes", None) or {}).values()):
+                proc.terminate()
+        pool.shutdown(wait=wait_for_runs, cancel_futures=True)
 
     def run(self, batches):
         todo = dict(enumerate(batches))
         while todo:
-            self._pool = ProcessPoolExecutor(max_workers=self.workers)
-            futures = {self._pool.submit(attempt_batch, b, self.out): k for k, b in todo.items()}
+            futures = {self._start(self.workers).submit(attempt_batch, b, self.out): k for k, b in todo.items()}
             broken, clean = False, False
             try:
-                while futures:
+                while futures and not broken:
                     finished, _ = wait(futures, return_when=FIRST_COMPLETED)
                     for f in finished:
                         k = futures.pop(f)
                         try:
                             outcomes = f.result()
                         except BrokenProcessPool:
-                            broken = True  # resubmitted; its runs that finished are read back from disk
+                            broken = True
                             continue
-                        todo.pop(k, None)
+                        todo.pop(k)
                         yield from outcomes
-                    if broken:
-                        break
                 clean = not broken
             finally:
-                # after Ctrl-C or a lost worker, do not wait for the runs still going
-                self._pool.shutdown(wait=clean, cancel_futures=True)
-                self._pool = None
+                self._stop(wait_for_runs=clean)
             if broken:
                 self.restarts += 1
-                if self.restarts > self.max_restarts:
-                    left = sum(map(len, todo.values()))
-                    raise ExecutorError(f"a pool worker died {self.restarts} times; {left} runs not done (finished "
-                                        "ones are stored: run the sweep again to resume)")
+                yield from self._quarantine(todo)
+
+    def _quarantine(self, todo: dict):
+        """Runs that had started but not finished when the pool broke, each alone in a one-worker pool."""
+        for k in list(todo):
+            rest = []
+            for rid, cfg in todo[k]:
+                if finished_outcome(rid, self.out) or not started_file(Path(self.out), rid).exists():
+                    rest.append((rid, cfg))  # read back / not started yet: back with the others
+                    continue
+                try:
+                    (outcome,) = self._start(1).submit(attempt_batch, [(rid, cfg)], self.out).result()
+                except BrokenProcessPool:
+                    outcome = Outcome(rid, False, None, "the worker process died while running this run, twice "
+                                                        "(killed, out of memory, or a crash in native code)")
+                finally:
+                    self._stop(wait_for_runs=True)
+                yield outcome
+            if rest:
+                todo[k] = rest
+            else:
+                todo.pop(k)
 
     def close(self) -> None:
-        if self._pool is not None:
-            self._pool.shutdown(wait=False, cancel_futures=True)
+        self._stop(wait_for_runs=False)
 
 
 class DaskExecutor:
@@ -127,15 +166,27 @@ class DaskExecutor:
     def run(self, batches):
         from dask.distributed import as_completed
 
+        from distributed import KilledWorker
+
+        blind = sorted(w for w, ok in self.client.run(os.access, self.out, os.W_OK).items() if not ok)
+        if blind:
+            raise ExecutorError(f"Dask workers {', '.join(blind)} cannot write {self.out}: put --out on a filesystem "
+                                "every worker shares")
         futures = {}
         for b in batches:
-            # the key names the batch by its first run (unique), so Dask never merges two batches
-            futures[self.client.submit(attempt_batch, b, self.out, key=f"leafnbv-{b[0][0]}-{len(b)}")] = b
+            # a fresh key per submission: two sweeps on one scheduler never share a task
+            key = f"leafnbv-{b[0][0]}-{uuid.uuid4().hex[:8]}"
+            futures[self.client.submit(attempt_batch, b, self.out, key=key)] = b
         for f in as_completed(list(futures)):
             try:
                 outcomes = f.result()
-            except Exception as exc:  # noqa: BLE001 - KilledWorker, a worker that cannot import us, ...
-                outcomes = [Outcome(rid, False, None, f"{type(exc).__name__} (executor): {exc}") for rid, _ in futures[f]]
+            except KilledWorker as exc:  # the batch killed every worker it was given: a failure of its runs
+                outcomes = [finished_outcome(rid, self.out) or
+                            Outcome(rid, False, None, f"KilledWorker: every worker running it died ({exc})")
+                            for rid, _ in futures[f]]
+            except Exception as exc:  # noqa: BLE001 - the cluster's fault (lost scheduler, cannot import us)
+                raise ExecutorError(f"the Dask cluster failed a task: {type(exc).__name__}: {exc} (finished runs "
+                                    "are stored; the others stay pending)") from exc
             yield from outcomes
 
     def close(self) -> None:

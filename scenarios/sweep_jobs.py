@@ -14,7 +14,7 @@ from collections import Counter, defaultdict
 from pathlib import Path
 
 from scenarios.sweep_spec import Sweep, load_sweep
-from scenarios.sweep_store import ResultStore
+from scenarios.sweep_store import ResultStore, StoreError, driver_lock
 
 
 def default_out(spec_path) -> Path:
@@ -24,10 +24,17 @@ def default_out(spec_path) -> Path:
 def run_sweep(spec_path, out=None, executor: str = "auto", workers: int = 2, scheduler: str | None = None,
               retry_failed: bool = False, overrides=(), progress: bool = True, on_outcome=None, executor_obj=None) -> dict:
     """Run (or resume) a sweep.  ``on_outcome(outcome, executor)`` is called after each outcome is stored."""
+    sw = load_sweep(spec_path, overrides)
+    out = (Path(out) if out else default_out(spec_path)).resolve()  # workers may run elsewhere
+    with driver_lock(out):
+        return _drive(sw, spec_path, out, executor, workers, scheduler, retry_failed, overrides, progress, on_outcome,
+                      executor_obj)
+
+
+def _drive(sw, spec_path, out, executor, workers, scheduler, retry_failed, overrides, progress, on_outcome,
+           executor_obj) -> dict:
     from scenarios.sweep_exec import make_executor
 
-    sw = load_sweep(spec_path, overrides)
-    out = Path(out) if out else default_out(spec_path)
     store = ResultStore(out)
     adopted = store.adopt_finished(sw.runs)
     done, failed = store.done_ids(), store.failed_ids()
@@ -72,14 +79,20 @@ def sweep_status(spec_path, out=None, overrides=(), sw: Sweep | None = None) -> 
     """Counts of done / failed / pending runs of the sweep, and the failures' first error lines."""
     sw = sw or load_sweep(spec_path, overrides)
     out = Path(out) if out else default_out(spec_path)
-    store = ResultStore(out)
     ids = [r.id for r in sw.runs]
-    rows = {r["id"]: r for r in store.rows(ids)}
+    try:
+        store = ResultStore(out, create=False)
+        rows = {r["id"]: r for r in store.rows(ids)}
+    except StoreError:
+        if (out / "sweep.sqlite").exists():
+            raise
+        store, rows = None, {}  # nothing has run yet: everything is pending
     done = sum(1 for i in ids if i in rows and rows[i]["status"] == "done")
     failed = [rows[i] for i in ids if i in rows and rows[i]["status"] == "failed"]
     pending_adoptable = sum(1 for r in sw.runs if r.id not in rows and
                             (out / "runs" / r.id / "result.json").exists())
-    st = {"sweep": str(sw.path), "store": str(store.path), "runs": len(ids), "done": done, "failed": len(failed),
+    st = {"sweep": str(sw.path), "store": str(out / "sweep.sqlite") + ("" if store else " (not created yet)"),
+          "runs": len(ids), "done": done, "failed": len(failed),
           "pending": len(ids) - done - len(failed), "merged_duplicates": sw.duplicates}
     if pending_adoptable:
         st["finished_not_recorded"] = pending_adoptable
@@ -120,7 +133,9 @@ def sweep_report(spec_path, out=None, overrides=()) -> dict:
     sw = load_sweep(spec_path, overrides)
     out = Path(out) if out else default_out(spec_path)
     order = {r.id: k for k, r in enumerate(sw.runs)}
-    recs = sorted(ResultStore(out).rows(order, status="done"), key=lambda rec: order[rec["id"]])
+    recs = sorted(ResultStore(out, create=False).rows(order, status="done"), key=lambda rec: order[rec["id"]])
+    for rec in recs:  # the store may hold a run from another sweep (same id): label it by this one
+        rec["axes"] = sw.runs[order[rec["id"]]].axes
     if not recs:
         raise FileNotFoundError(f"{out}: no finished runs of {sw.path} in the store (run `leafnbv sweep {sw.path}` first)")
     groups = defaultdict(list)

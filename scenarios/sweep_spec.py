@@ -24,7 +24,9 @@ import dataclasses
 import hashlib
 import itertools
 import json
+import os
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 from scenarios.config import BUDGET_NAMES, ConfigError, _section, apply_overrides, parse_offline
@@ -63,8 +65,64 @@ class Sweep:
 
 
 def config_id(config: dict) -> str:
-    text = json.dumps(config, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    """16 hex digits of the SHA-256 of ``config`` as canonical JSON, with plant files named by their content."""
+    text = json.dumps(_identity(config), sort_keys=True, separators=(",", ":"), allow_nan=False)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+@lru_cache(maxsize=4096)
+def _file_digest(path: str, size: int, mtime_ns: int) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def file_digest(path) -> str:
+    """SHA-256 of a file's bytes (cached while its size and mtime stay the same)."""
+    st = os.stat(path)
+    return _file_digest(str(path), st.st_size, st.st_mtime_ns)
+
+
+def _identity(config: dict) -> dict:
+    """What a run's id is computed from: its config, with a plant file's path replaced by the file's
+    content (the same plant under another path is the same run; an edited file is a new one) and the
+    generator settings a file plant does not use left out."""
+    c = json.loads(json.dumps(config))
+    if "plant" in c and "file" in c["plant"]:  # offline
+        c["plant"] = {"name": c["plant"]["name"], "sha256": file_digest(c["plant"]["file"])}
+        c.get("scenario", c)["plants"].pop("seed", None)  # a run's config, or a prepared plant's key
+    plant = c.get("scenario", {}).get("plant")
+    if plant and plant.get("file"):  # mission
+        c["scenario"]["plant"] = {"sha256": file_digest(plant["file"]), "voxel": plant["voxel"]}
+    return c
+
+
+def resolve_plant_file(file: str) -> str:
+    """An absolute path for a plant file given in a scenario: as given (from the working directory),
+    else from the repository root, as ``leafnbv run`` reads it."""
+    from scenarios.mission_jobs import REPO
+
+    p = Path(file)
+    for cand in ([p] if p.is_absolute() else [Path.cwd() / p, REPO / p]):
+        if cand.is_file():
+            return str(cand.resolve())
+    raise ConfigError(f"plant file {file!r} not found (relative paths are tried from the working directory "
+                      f"and from {REPO})")
+
+
+def _flatten(table: dict, where: str, prefix: str = "") -> dict:
+    """``{"plants": {"seed": 3}}`` (an unquoted dotted key) as ``{"plants.seed": 3}``."""
+    out = {}
+    for k, v in table.items():
+        if isinstance(v, dict):
+            if prefix:
+                raise ConfigError(f"{where}: '{prefix}{k}' is nested too deep (use \"section.key\")")
+            out.update(_flatten(v, where, f"{k}."))
+        else:
+            out[prefix + k] = v
+    return out
 
 
 def _plain(obj):
@@ -90,6 +148,8 @@ def _offline_runs(data: dict, src: str, axes: dict) -> list[RunSpec]:
     s = parse_offline(data, src)
     out = []
     for spec in plant_specs(s):
+        if "file" in spec:
+            spec = {**spec, "file": str(Path(spec["file"]).resolve())}  # workers may start elsewhere
         for b in (b for b in BUDGET_NAMES if b in s.planner.budgets):
             for m in s.planner.methods:
                 narrowed = dataclasses.replace(s, planner=dataclasses.replace(s.planner, budgets=(b,), methods=(m,)),
@@ -112,6 +172,8 @@ def prepare_key(config: dict) -> dict:
 
 def _mission_run(data: dict, src: str, axes: dict) -> RunSpec:
     s = parse_mission(data, src)
+    if s.plant.file:
+        s = dataclasses.replace(s, plant=dataclasses.replace(s.plant, file=resolve_plant_file(s.plant.file)))
     config = {"kind": "mission", "scenario": _plain(s)}
     name = Path(s.plant.file).stem if s.plant.file else stage_name(s.plant.cultivar, s.plant.stage)
     return RunSpec(config_id(config), "mission", {**axes, "plant": name, "budget": s.planner.budget,
@@ -151,6 +213,7 @@ def load_sweep(path, overrides=()) -> Sweep:
         for name, t in (("set", sets), ("axes", axes)):
             if not isinstance(t, dict):
                 raise ConfigError(f"{p}: [{name}] must be a table of \"section.key\" = value")
+        sets, axes = _flatten(sets, f"{p} [set]"), _flatten(axes, f"{p} [axes]")
         src = f"{p} (base {base_path.name})"
     else:
         base, sets, axes, src = data, {}, {}, str(p)

@@ -12,10 +12,11 @@ being computed again.
 from __future__ import annotations
 
 import json
+import os
 import socket
 import sqlite3
 import time
-from contextlib import closing
+from contextlib import closing, contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -61,6 +62,11 @@ def result_file(out: Path, run_id: str) -> Path:
     return run_dir(out, run_id) / "result.json"
 
 
+def started_file(out: Path, run_id: str) -> Path:
+    """Written when a worker starts the run (so a lost worker's runs in flight can be told apart)."""
+    return run_dir(out, run_id) / "started"
+
+
 def finished_outcome(spec_id: str, out: str) -> Outcome | None:
     """The outcome of a run that already finished into its folder, or None."""
     f = result_file(Path(out), spec_id)
@@ -78,9 +84,11 @@ def finished_outcome(spec_id: str, out: str) -> Outcome | None:
 class ResultStore:
     """``<out>/sweep.sqlite``.  Holds only its path: every call opens its own connection."""
 
-    def __init__(self, out: Path):
+    def __init__(self, out: Path, create: bool = True):
         self.out = Path(out)
         self.path = self.out / "sweep.sqlite"
+        if not create and not self.path.exists():
+            raise StoreError(f"{self.path}: no sweep store here (is --out right? a sweep creates it when it starts)")
         self.out.mkdir(parents=True, exist_ok=True)
         try:
             with closing(self._connect()) as db, db:
@@ -90,7 +98,7 @@ class ResultStore:
             raise StoreError(f"{self.path}: not a usable sweep store ({exc}); move it away to start afresh") from None
 
     def _connect(self) -> sqlite3.Connection:
-        db = sqlite3.connect(self.path, timeout=30.0)
+        db = sqlite3.connect(self.path, timeout=30.0, isolation_level=None)  # transactions are explicit
         db.execute("PRAGMA synchronous=FULL")
         return db
 
@@ -98,6 +106,7 @@ class ResultStore:
     def record(self, spec, outcome: Outcome) -> None:
         """One finished attempt.  A success replaces any earlier failure; a failure never replaces a success."""
         with closing(self._connect()) as db, db:
+            db.execute("BEGIN IMMEDIATE")  # read and write in one transaction, even with another reader/writer
             prev = db.execute("SELECT status, attempts FROM runs WHERE id = ?", (spec.id,)).fetchone()
             if prev is not None and prev[0] == "done":
                 return  # a duplicate (a rescheduled task that finished twice): keep the first
@@ -150,3 +159,30 @@ class ResultStore:
                         "result": json.loads(result) if result else None, "error": error, "attempts": attempts,
                         "seconds": seconds, "host": host, "finished_at": finished})
         return out
+
+
+@contextmanager
+def driver_lock(out: Path):
+    """Held by the one process driving a sweep into ``out``; a second driver gets a clear error."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX: no lock
+        yield
+        return
+    path = Path(out) / "sweep.lock"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "a+") as fh:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            fh.seek(0)
+            raise StoreError(f"{out}: another sweep is running into this folder (pid {fh.read().strip() or '?'}); "
+                             "wait for it or stop it (its finished runs are kept)") from None
+        fh.seek(0)
+        fh.truncate()
+        fh.write(str(os.getpid()))
+        fh.flush()
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)

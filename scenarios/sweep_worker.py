@@ -12,6 +12,7 @@ lost worker) is read back, not computed again.
 from __future__ import annotations
 
 import json
+import os
 import socket
 import time
 import traceback
@@ -19,7 +20,7 @@ from functools import lru_cache
 from pathlib import Path
 
 from scenarios.sweep_spec import prepare_key
-from scenarios.sweep_store import Outcome, finished_outcome, result_file, run_dir
+from scenarios.sweep_store import Outcome, finished_outcome, result_file, run_dir, started_file
 from sim.atomicio import write_json_atomic
 
 
@@ -57,6 +58,7 @@ def attempt(spec_id: str, config: dict, out: str) -> Outcome:
     folder.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     host = socket.gethostname()
+    started_file(Path(out), spec_id).write_text(f"{host} {os.getpid()} {time.time():.3f}\n")
     try:
         result = execute_run(config, folder)
     except Exception as exc:  # noqa: BLE001 - a failed run is data: recorded, reported, retried on request

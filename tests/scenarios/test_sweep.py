@@ -1,6 +1,7 @@
-"""Sweeps: expansion and stable ids, the results store, executors agreeing, killed workers and sweeps losing nothing."""
+"""Sweeps: the results store, executors agreeing, killed workers and stopped sweeps losing nothing, reports."""
 
 import json
+import multiprocessing
 import os
 import signal
 import sqlite3
@@ -11,29 +12,12 @@ from pathlib import Path
 
 import pytest
 
-from scenarios.config import ConfigError
 from scenarios.sweep_exec import ExecutorError, ProcessPool, make_executor
-from scenarios.sweep_jobs import batches, run_sweep, sweep_report, sweep_status
-from scenarios.sweep_spec import load_sweep, prepare_key
+from scenarios.sweep_jobs import run_sweep, sweep_report, sweep_status
+from scenarios.sweep_spec import load_sweep
 from scenarios.sweep_store import Outcome, ResultStore, StoreError
 
 REPO = Path(__file__).resolve().parents[2]
-SMALL = """kind = "sweep"
-base = "{base}"
-[set]
-"plants.cultivars" = ["B"]
-"plants.stages" = {stages}
-"plants.voxel" = {voxel}
-"planner.budgets" = ["B1", "B2"]
-"planner.methods" = ["attention", "cig"]
-{extra}
-"""
-
-
-def sweep_file(tmp_path, stages="[1, 2]", voxel=0.004, extra="", name="s.toml") -> Path:
-    p = tmp_path / name
-    p.write_text(SMALL.format(base=REPO / "scenarios" / "paper_offline.toml", stages=stages, voxel=voxel, extra=extra))
-    return p
 
 
 def strip_timings(result: dict) -> dict:
@@ -44,67 +28,9 @@ def results(out) -> dict:
     return {r["id"]: strip_timings(r["result"]) for r in ResultStore(out).rows(status="done")}
 
 
-# ---------------------------------------------------------------- expansion
-def test_axes_expand_into_runs_with_stable_ids(tmp_path):
-    a = load_sweep(sweep_file(tmp_path, extra='[axes]\n"planner.window" = [2, 3]\n"plants.seed" = [0, 1]'))
-    assert len(a.runs) == 2 * 2 * 2 * 2 * 2 and a.axis_names == ("planner.window", "plants.seed")
-    assert len({r.id for r in a.runs}) == len(a.runs)
-    again = load_sweep(sweep_file(tmp_path, extra='[axes]\n"plants.seed" = [1, 0]\n"planner.window" = [3, 2]',
-                                  name="t.toml"))
-    assert {r.id for r in again.runs} == {r.id for r in a.runs}  # same runs, described in another order
-    r = next(r for r in a.runs if r.axes == {"planner.window": 3, "plants.seed": 1, "plant": "B1_20220520_a",
-                                              "budget": "B2", "method": "cig"})
-    assert r.config["scenario"]["planner"]["window"] == 3 and r.config["plant"]["seed"] == 1
-    # a value that changes nothing the run computes from does not change its id: the duplicates merge
-    dup = load_sweep(sweep_file(tmp_path, extra='[axes]\n"run.workers" = [1, 2]', name="u.toml"))
-    assert len(dup.runs) == 8 and dup.duplicates == 8
-    # the plain scenario is a sweep without axes and gives the same ids as the sweep built on it
-    assert {r.id for r in load_sweep(REPO / "scenarios" / "paper_offline.toml").runs} == \
-           {r.id for r in load_sweep(REPO / "scenarios" / "sweeps" / "paper.toml").runs}
-
-
-def test_runs_of_one_plant_form_one_batch(tmp_path):
-    sw = load_sweep(sweep_file(tmp_path, extra='[axes]\n"planner.window" = [2, 3]\n"plants.seed" = [0, 1]'))
-    b = batches(sw.runs)
-    # the window does not change the prepared plant, the generator seed does: 2 plants x 2 seeds
-    assert len(b) == 4 and all(len(x) == 8 for x in b)
-    assert all(len({json.dumps(prepare_key(dict(cfg))) for _, cfg in x}) == 1 for x in b)
-    assert [len(x) for x in batches(sw.runs, max_runs=5)] == [5, 3] * 4
-    assert sorted(i for x in b for i, _ in x) == sorted(r.id for r in sw.runs)
-
-
-def test_mission_and_grid_bases_expand(tmp_path):
-    p = tmp_path / "m.toml"
-    p.write_text(f'kind = "sweep"\nbase = "{REPO / "scenarios" / "demo.toml"}"\n[axes]\nseed = [0, 1, 2]\n'
-                 '"camera.sigma_per_m2" = [0.002, 0.004]\n')
-    sw = load_sweep(p)
-    assert sw.base_kind == "mission" and len(sw.runs) == 6 and {r.kind for r in sw.runs} == {"mission"}
-    assert sorted({r.config["scenario"]["seed"] for r in sw.runs}) == [0, 1, 2]
-    noise = load_sweep(REPO / "scenarios" / "sweeps" / "closed_loop_noise.toml")
-    assert len(noise.runs) == 28 * 3 * 3 * 3 * 3
-
-
-@pytest.mark.parametrize("extra, match", [
-    ('[axes]\n"planner.window" = 3', "non-empty list"),
-    ('[axes]\n"planner.windw" = [3]', "windw"),
-    ('[axes]\n"planner.window" = [0]', "window"),
-    ('[sweep]\nx = 1', "unknown key 'sweep'"),
-])
-def test_bad_sweeps_name_what_is_wrong(tmp_path, extra, match):
-    with pytest.raises(ConfigError, match=match):
-        load_sweep(sweep_file(tmp_path, extra=extra))
-
-
-def test_missing_base(tmp_path):
-    p = tmp_path / "x.toml"
-    p.write_text('kind = "sweep"\nbase = "nope.toml"\n')
-    with pytest.raises(ConfigError, match="nope.toml: no such scenario file"):
-        load_sweep(p)
-
-
 # -------------------------------------------------------------------- store
-def test_store_keeps_a_success_over_a_later_failure_and_counts_attempts(tmp_path):
-    sw = load_sweep(sweep_file(tmp_path))
+def test_store_keeps_a_success_over_a_later_failure_and_counts_attempts(tmp_path, sweep_file):
+    sw = load_sweep(sweep_file())
     st = ResultStore(tmp_path / "out")
     a, b = sw.runs[:2]
     st.record(a, Outcome(a.id, False, None, "boom"))
@@ -124,8 +50,8 @@ def test_a_damaged_store_is_a_clear_error(tmp_path):
 
 
 # ---------------------------------------------------------------- executors
-def test_executors_agree_and_a_rerun_does_nothing(tmp_path):
-    spec = sweep_file(tmp_path)
+def test_executors_agree_and_a_rerun_does_nothing(tmp_path, sweep_file):
+    spec = sweep_file()
     one = run_sweep(spec, tmp_path / "one", "inprocess", progress=False)
     two = run_sweep(spec, tmp_path / "two", "process", workers=2, progress=False)
     assert one["done"] == two["done"] == one["runs"] == 8 and one["ran"] == two["ran"] == 8
@@ -136,14 +62,17 @@ def test_executors_agree_and_a_rerun_does_nothing(tmp_path):
         make_executor("process", tmp_path, 2, "tcp://nowhere:1")
 
 
-def test_a_killed_pool_worker_loses_and_duplicates_nothing(tmp_path):
-    spec = sweep_file(tmp_path, stages="[1, 2, 3]")
+def test_a_killed_pool_worker_loses_and_duplicates_nothing(tmp_path, sweep_file):
+    spec = sweep_file(stages="[1, 2, 3]")
     pool = ProcessPool(str(tmp_path / "out"), workers=2)
     killed = []
+
+    written = {}
 
     def kill_one(outcome, ex):
         if not killed:
             pid = next(iter(ex._pool._processes))  # one of this pool's worker processes
+            written.update({f: f.stat().st_mtime_ns for f in (tmp_path / "out" / "runs").glob("*/result.json")})
             os.kill(pid, signal.SIGKILL)
             killed.append(pid)
 
@@ -153,39 +82,83 @@ def test_a_killed_pool_worker_loses_and_duplicates_nothing(tmp_path):
     rows = ResultStore(tmp_path / "out").rows()
     assert len(rows) == 12 and {x["attempts"] for x in rows} == {1}
     assert len(list((tmp_path / "out" / "runs").glob("*/result.json"))) == 12
+    assert written and all(f.stat().st_mtime_ns == t for f, t in written.items())  # read back, not run again
 
 
-def test_dask_local_cluster_survives_a_killed_worker(tmp_path):
+def test_a_run_that_kills_its_worker_every_time_is_failed_and_the_rest_finish(tmp_path, monkeypatch, sweep_file):
+    if multiprocessing.get_start_method() != "fork":
+        pytest.skip("the poisoned run is planted by patching the parent, which only forked workers inherit")
+    import scenarios.sweep_worker as worker
+
+    spec = sweep_file()
+    poison = load_sweep(spec).runs[5]
+    real = worker.execute_run
+
+    def crash_on_poison(config, folder):
+        if Path(folder).name == poison.id:
+            os.kill(os.getpid(), signal.SIGKILL)  # what a segfault in native code looks like from outside
+        return real(config, folder)
+
+    monkeypatch.setattr(worker, "execute_run", crash_on_poison)
+    r = run_sweep(spec, tmp_path / "out", "process", workers=2, progress=False)
+    assert r["done"] == 7 and r["failed"] == 1 and r["pending"] == 0
+    (bad,) = ResultStore(tmp_path / "out").rows(status="failed")
+    assert bad["id"] == poison.id and "worker process died" in bad["error"]
+
+
+def test_dask_local_cluster_survives_a_killed_worker(tmp_path, sweep_file):
     pytest.importorskip("dask.distributed")
     from scenarios.sweep_exec import DaskExecutor
 
-    spec = sweep_file(tmp_path, stages="[1, 2, 3]")
+    spec = sweep_file(stages="[1, 2, 3]")
     ex = DaskExecutor(str(tmp_path / "dask"), workers=2)
     killed = []
 
     def kill_one(outcome, ex_):
         if not killed:
             pids = ex_.client.run(os.getpid)
-            pid = sorted(pids.values())[0]
+            busy = [w for w, keys in ex_.client.processing().items() if keys]
+            pid = pids[busy[0]] if busy else sorted(pids.values())[0]  # a worker with a batch in hand
             os.kill(pid, signal.SIGKILL)
-            killed.append(pid)
+            killed.append((pid, bool(busy)))
 
     try:
         r = run_sweep(spec, tmp_path / "dask", progress=False, on_outcome=kill_one, executor_obj=ex)
     finally:
         ex.close()
-    assert killed and r["done"] == r["runs"] == 12 and r["failed"] == 0
+    assert killed and killed[0][1], "no worker had a batch when one was killed"
+    assert r["done"] == r["runs"] == 12 and r["failed"] == 0
     assert len(ResultStore(tmp_path / "dask").rows()) == 12
     ref = run_sweep(spec, tmp_path / "ref", "inprocess", progress=False)
     assert ref["done"] == 12 and results(tmp_path / "dask") == results(tmp_path / "ref")
 
 
 # ------------------------------------------------------------ interruptions
-def _sweep_process(spec, out, cache, *extra):
+def _default_sigint():
+    signal.signal(signal.SIGINT, signal.SIG_DFL)  # a background job (CI) inherits SIGINT ignored
+
+
+def _sweep_process(spec, out, cache, workers=1):
     env = {**os.environ, "LEAFNBV_CACHE": str(cache)}
     return subprocess.Popen([sys.executable, "-m", "scenarios.cli", "sweep", str(spec), "--out", str(out),
-                             "--workers", "1", *extra], cwd=REPO, env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                             "--workers", str(workers)], cwd=REPO, env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, preexec_fn=_default_sigint)
+
+
+def _left_running(out, grace=2.0) -> list[int]:
+    """Pids whose command line names ``out`` (the driver's pool workers share it), after ``grace`` s."""
+    end = time.monotonic() + grace
+    while True:
+        pids = []
+        for d in Path("/proc").glob("[0-9]*"):
+            try:
+                if str(out).encode() in (d / "cmdline").read_bytes():
+                    pids.append(int(d.name))
+            except OSError:
+                continue
+        if not pids or time.monotonic() > end:
+            return pids
+        time.sleep(0.1)
 
 
 def _done_in(out) -> int:
@@ -199,21 +172,25 @@ def _done_in(out) -> int:
         return 0  # not created yet
 
 
-@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT], ids=["killed", "ctrl-c"])
-def test_a_stopped_sweep_resumes_without_losing_or_redoing(tmp_path, sig):
-    spec = sweep_file(tmp_path, stages="[1, 2, 3, 4]", voxel=0.003)
+@pytest.mark.parametrize("sig, workers", [(signal.SIGKILL, 1), (signal.SIGINT, 1), (signal.SIGINT, 2)],
+                         ids=["killed", "ctrl-c", "ctrl-c-pool"])
+def test_a_stopped_sweep_resumes_without_losing_or_redoing(tmp_path, sig, workers, sweep_file):
+    spec = sweep_file(stages="[1, 2, 3, 4]", voxel=0.003)
     out, cache = tmp_path / "out", tmp_path / "cache"  # a cold cache: the runs take long enough to stop mid-way
-    proc = _sweep_process(spec, out, cache)
+    proc = _sweep_process(spec, out, cache, workers)
     end = time.monotonic() + 120
     while _done_in(out) < 3 and proc.poll() is None and time.monotonic() < end:
         time.sleep(0.02)
     proc.send_signal(sig)
+    t_signal = time.monotonic()
     _, err = proc.communicate(timeout=60)
+    assert time.monotonic() - t_signal < 10, "the sweep did not stop promptly"
     assert proc.returncode == (-9 if sig == signal.SIGKILL else 130), err
     if sig == signal.SIGINT:
         assert "interrupted" in err and "Traceback" not in err
     before = {r["id"]: r["finished_at"] for r in ResultStore(out).rows()}
     assert 3 <= len(before) < 16, "the sweep was not stopped mid-way"
+    assert _left_running(out) == [], "the stopped sweep left worker processes running"
     assert sweep_status(spec, out)["pending"] == 16 - len(before)
     proc = _sweep_process(spec, out, cache)
     _, err = proc.communicate(timeout=300)
@@ -223,8 +200,8 @@ def test_a_stopped_sweep_resumes_without_losing_or_redoing(tmp_path, sig):
     assert all(after[i]["finished_at"] == t for i, t in before.items())  # finished runs were not run again
 
 
-def test_a_finished_run_missing_from_the_store_is_adopted_not_rerun(tmp_path):
-    spec = sweep_file(tmp_path)
+def test_a_finished_run_missing_from_the_store_is_adopted_not_rerun(tmp_path, sweep_file):
+    spec = sweep_file()
     run_sweep(spec, tmp_path / "out", "inprocess", progress=False)
     victim = load_sweep(spec).runs[3].id
     with sqlite3.connect(tmp_path / "out" / "sweep.sqlite") as c:  # as if the driver died before recording it
@@ -235,7 +212,7 @@ def test_a_finished_run_missing_from_the_store_is_adopted_not_rerun(tmp_path):
 
 
 # ------------------------------------------------------ failures and report
-def test_failed_runs_are_recorded_and_retried_only_on_request(tmp_path):
+def test_failed_runs_are_recorded_and_retried_only_on_request(tmp_path, sweep_file):
     plants = tmp_path / "plants"
     plants.mkdir()
     from sim.plantgen import generate_plant
@@ -243,7 +220,7 @@ def test_failed_runs_are_recorded_and_retried_only_on_request(tmp_path):
 
     write_plant(generate_plant("B", 1, 0).cloud.voxel_downsample(0.004), plants / "good.xyz")
     (plants / "broken.xyz").write_text("//X Y Z R G B class instance\n1 2 3 4 5 6 1 0\n1 2 oops 4 5 6 1 0\n")
-    spec = sweep_file(tmp_path, extra=f'"plants.plants_dir" = "{plants}"')
+    spec = sweep_file(extra=f'"plants.plants_dir" = "{plants}"')
     r = run_sweep(spec, tmp_path / "out", "inprocess", progress=False)
     assert r["done"] == 4 and r["failed"] == 4 and r["pending"] == 0
     st = sweep_status(spec, tmp_path / "out")
@@ -254,10 +231,12 @@ def test_failed_runs_are_recorded_and_retried_only_on_request(tmp_path):
     assert {x["attempts"] for x in ResultStore(tmp_path / "out").rows(status="failed")} == {2}
 
 
-def test_report_rebuilds_tables_per_axis_value(tmp_path):
-    spec = sweep_file(tmp_path, extra='[axes]\n"planner.window" = [1, 3]')
-    with pytest.raises(FileNotFoundError, match="no finished runs"):
+def test_report_rebuilds_tables_per_axis_value(tmp_path, sweep_file):
+    spec = sweep_file(extra='[axes]\n"planner.window" = [1, 3]')
+    with pytest.raises(StoreError, match="no sweep store here"):
         sweep_report(spec, tmp_path / "out")
+    assert not (tmp_path / "out").exists()  # neither report nor status creates a store
+    assert sweep_status(spec, tmp_path / "out")["pending"] == 16 and not (tmp_path / "out").exists()
     run_sweep(spec, tmp_path / "out", "inprocess", progress=False)
     rep = sweep_report(spec, tmp_path / "out")
     assert set(rep["groups"]) == {"planner.window=1", "planner.window=3"} and rep["runs_in_report"] == 16
@@ -274,10 +253,10 @@ def test_report_rebuilds_tables_per_axis_value(tmp_path):
     assert f"{100 * f1[(3, 'B1_20220513_a', 'B2', 'cig')]:.2f}" in table
 
 
-def test_cli_sweep_status_and_report(tmp_path, capsys):
+def test_cli_sweep_status_and_report(tmp_path, capsys, sweep_file):
     from scenarios.cli import main
 
-    spec = sweep_file(tmp_path)
+    spec = sweep_file()
     out = str(tmp_path / "out")
     assert main(["--json", "sweep", "status", str(spec), "--out", out]) == 0
     assert json.loads(capsys.readouterr().out)["pending"] == 8
@@ -305,12 +284,33 @@ def test_a_mission_sweep_runs_and_reports(tmp_path):
     assert rep["runs_in_report"] == 1 and f"{100 * summary['f1']:.2f}" in table
 
 
-def test_dask_is_imported_only_when_asked_for(tmp_path, monkeypatch):
+def test_dask_is_imported_only_when_asked_for(tmp_path, monkeypatch, sweep_file):
     code = ("import sys; from scenarios.cli import main; "
-            f"assert main(['sweep', {str(sweep_file(tmp_path))!r}, '--out', {str(tmp_path / 'o')!r}, '--workers', '2']) == 0; "
+            f"assert main(['sweep', {str(sweep_file())!r}, '--out', {str(tmp_path / 'o')!r}, '--workers', '2']) == 0; "
             "assert 'distributed' not in sys.modules and 'dask' not in sys.modules, 'dask was imported'")
     done = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     monkeypatch.setitem(sys.modules, "dask.distributed", None)  # as if the extra were not installed
     with pytest.raises(ExecutorError, match=r"leafnbv\[dask\]"):
         make_executor("dask", tmp_path, 2)
+
+
+def test_a_second_driver_on_the_same_folder_is_refused(tmp_path, sweep_file):
+    from scenarios.sweep_store import driver_lock
+
+    spec = sweep_file()
+    with driver_lock(tmp_path / "out"):
+        with pytest.raises(StoreError, match="another sweep is running"):
+            run_sweep(spec, tmp_path / "out", "inprocess", progress=False)
+    assert run_sweep(spec, tmp_path / "out", "inprocess", progress=False)["done"] == 8
+
+
+def test_report_labels_shared_runs_by_the_sweep_asked_for(tmp_path, sweep_file):
+    plain = sweep_file()
+    run_sweep(plain, tmp_path / "out", "inprocess", progress=False)
+    # the same runs (window 3 is the default) plus window 1, reported by a sweep with a window axis
+    axed = sweep_file(extra='[axes]\n"planner.window" = [1, 3]', name="axed.toml")
+    r = run_sweep(axed, tmp_path / "out", "inprocess", progress=False)
+    assert r["ran"] == 8 and r["done"] == 16
+    rep = sweep_report(axed, tmp_path / "out")
+    assert set(rep["groups"]) == {"planner.window=1", "planner.window=3"} and rep["runs_in_report"] == 16
