@@ -20,6 +20,7 @@ is the executor's business:
 from __future__ import annotations
 
 import os
+import time
 import uuid
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -57,6 +58,28 @@ class InProcess:
         pass
 
 
+POLL_S = 1.0
+"""While batches run, their runs' result.json files are looked for this often, so each finished run is
+stored (and counted on the progress bar) when it finishes, not when its whole batch does."""
+
+
+def _finished_early(in_flight, out: str, yielded: set):
+    for batch in in_flight:
+        for rid, _ in batch:
+            if rid not in yielded:
+                o = finished_outcome(rid, out)
+                if o is not None:
+                    yielded.add(rid)
+                    yield o
+
+
+def _once(outcomes, yielded: set):
+    for o in outcomes:
+        if o.id not in yielded:
+            yielded.add(o.id)
+            yield o
+
+
 def _ignore_sigint() -> None:
     """Pool workers leave Ctrl-C to the driver (which stops them), instead of each printing a traceback."""
     import signal
@@ -91,12 +114,15 @@ class ProcessPool:
 
     def run(self, batches):
         todo = dict(enumerate(batches))
+        yielded: set[str] = set()
         while todo:
             futures = {self._start(self.workers).submit(attempt_batch, b, self.out): k for k, b in todo.items()}
             broken, clean = False, False
             try:
                 while futures and not broken:
-                    finished, _ = wait(futures, return_when=FIRST_COMPLETED)
+                    finished, _ = wait(futures, timeout=POLL_S, return_when=FIRST_COMPLETED)
+                    if not finished:
+                        yield from _finished_early((todo[k] for k in futures.values()), self.out, yielded)
                     for f in finished:
                         k = futures.pop(f)
                         try:
@@ -105,13 +131,13 @@ class ProcessPool:
                             broken = True
                             continue
                         todo.pop(k)
-                        yield from outcomes
+                        yield from _once(outcomes, yielded)
                 clean = not broken
             finally:
                 self._stop(wait_for_runs=clean)
             if broken:
                 self.restarts += 1
-                yield from self._quarantine(todo)
+                yield from _once(self._quarantine(todo), yielded)
 
     def _quarantine(self, todo: dict):
         """Runs that had started but not finished when the pool broke, each alone in a one-worker pool."""
@@ -164,7 +190,6 @@ class DaskExecutor:
         self.name = f"dask ({scheduler or f'LocalCluster, {workers} workers'})"
 
     def run(self, batches):
-        from dask.distributed import as_completed
 
         from distributed import KilledWorker
 
@@ -177,7 +202,18 @@ class DaskExecutor:
             # a fresh key per submission: two sweeps on one scheduler never share a task
             key = f"leafnbv-{b[0][0]}-{uuid.uuid4().hex[:8]}"
             futures[self.client.submit(attempt_batch, b, self.out, key=key)] = b
-        for f in as_completed(list(futures)):
+        yielded: set[str] = set()
+        pending, next_scan = dict(futures), time.monotonic() + POLL_S
+        while pending:
+            done = [f for f in pending if f.done()]
+            if not done:
+                if time.monotonic() >= next_scan:
+                    yield from _finished_early(pending.values(), self.out, yielded)
+                    next_scan = time.monotonic() + POLL_S
+                time.sleep(0.05)
+                continue
+            f = done[0]
+            del pending[f]
             try:
                 outcomes = f.result()
             except KilledWorker as exc:  # the batch killed every worker it was given: a failure of its runs
@@ -187,7 +223,7 @@ class DaskExecutor:
             except Exception as exc:  # noqa: BLE001 - the cluster's fault (lost scheduler, cannot import us)
                 raise ExecutorError(f"the Dask cluster failed a task: {type(exc).__name__}: {exc} (finished runs "
                                     "are stored; the others stay pending)") from exc
-            yield from outcomes
+            yield from _once(outcomes, yielded)
 
     def close(self) -> None:
         self.client.close()

@@ -48,8 +48,8 @@ class RunSpec:
     config: dict
     """Everything the run computes from (plain JSON values); ``execute_run`` needs nothing else."""
     group: str = ""
-    """Runs with the same group share expensive preparation (an offline plant's model and visibility);
-    executors keep a group on one worker.  Empty: the run is a group of its own."""
+    """Runs with the same group share expensive preparation (an offline plant's model and visibility, a
+    mission plant's leaf meshes); executors keep a batch of a group on one worker.  Empty: a group of its own."""
 
 
 @dataclass(frozen=True)
@@ -176,8 +176,10 @@ def _mission_run(data: dict, src: str, axes: dict) -> RunSpec:
         s = dataclasses.replace(s, plant=dataclasses.replace(s.plant, file=resolve_plant_file(s.plant.file)))
     config = {"kind": "mission", "scenario": _plain(s)}
     name = Path(s.plant.file).stem if s.plant.file else stage_name(s.plant.cultivar, s.plant.stage)
+    # missions of one plant share its leaf meshes (cached on disk): keep them on one worker
+    group = config_id({"scenario": {"plant": config["scenario"]["plant"]}})
     return RunSpec(config_id(config), "mission", {**axes, "plant": name, "budget": s.planner.budget,
-                                                  "method": s.planner.method}, config)
+                                                  "method": s.planner.method}, config, group)
 
 
 def _grid_runs(data: dict, src: str, axes: dict) -> list[RunSpec]:

@@ -314,3 +314,18 @@ def test_report_labels_shared_runs_by_the_sweep_asked_for(tmp_path, sweep_file):
     assert r["ran"] == 8 and r["done"] == 16
     rep = sweep_report(axed, tmp_path / "out")
     assert set(rep["groups"]) == {"planner.window=1", "planner.window=3"} and rep["runs_in_report"] == 16
+
+
+def test_runs_of_a_batch_in_flight_are_reported_once_each_as_they_finish(tmp_path):
+    from scenarios.sweep_exec import _finished_early, _once
+    from sim.atomicio import write_json_atomic
+
+    out = str(tmp_path)
+    batch = [("a" * 16, {}), ("b" * 16, {}), ("c" * 16, {})]
+    for rid in ("a" * 16, "c" * 16):
+        write_json_atomic(tmp_path / "runs" / rid / "result.json", {"id": rid, "result": {"f1": 1.0}, "seconds": 1.0})
+    yielded = set()
+    assert [o.id for o in _finished_early([batch], out, yielded)] == ["a" * 16, "c" * 16]
+    assert list(_finished_early([batch], out, yielded)) == []  # nothing twice
+    final = [Outcome(rid, True, {"f1": 1.0}) for rid, _ in batch]  # the batch's own answer, when it ends
+    assert [o.id for o in _once(final, yielded)] == ["b" * 16]
