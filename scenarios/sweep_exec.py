@@ -116,7 +116,8 @@ class ProcessPool:
         todo = dict(enumerate(batches))
         yielded: set[str] = set()
         while todo:
-            futures = {self._start(self.workers).submit(attempt_batch, b, self.out): k for k, b in todo.items()}
+            pool = self._start(self.workers)
+            futures = {pool.submit(attempt_batch, b, self.out): k for k, b in todo.items()}
             broken, clean = False, False
             try:
                 while futures and not broken:

@@ -62,6 +62,15 @@ def test_executors_agree_and_a_rerun_does_nothing(tmp_path, sweep_file):
         make_executor("process", tmp_path, 2, "tcp://nowhere:1")
 
 
+def test_the_pool_runs_everything_on_its_n_workers(tmp_path, sweep_file):
+    """Regression: one pool per batch was started (a dict comprehension called the pool factory per item),
+    so a closed-loop sweep ran 28 missions at once on 2 cores."""
+    spec = sweep_file(stages="[1, 2, 3, 4]")
+    assert run_sweep(spec, tmp_path / "out", "process", workers=2, progress=False)["done"] == 16
+    pids = {f.read_text().split()[1] for f in (tmp_path / "out" / "runs").glob("*/started")}
+    assert len(pids) <= 2, pids
+
+
 def test_a_killed_pool_worker_loses_and_duplicates_nothing(tmp_path, sweep_file):
     spec = sweep_file(stages="[1, 2, 3]")
     pool = ProcessPool(str(tmp_path / "out"), workers=2)
