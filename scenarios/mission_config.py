@@ -170,6 +170,15 @@ def _read(path) -> dict:
         raise ConfigError(f"{p}: not valid TOML: {exc}") from None
 
 
+def parse_grid(data: dict, src: str) -> GridSection:
+    """A validated ``[grid]`` section of a closed-loop grid."""
+    grid = _section(GridSection, data, f"{src} [grid]")
+    bad = [m for m in grid.methods if m not in MISSION_METHODS] + [b for b in grid.budgets if b not in BUDGET_NAMES]
+    if bad:
+        raise ConfigError(f"{src} [grid]: unknown method or budget '{bad[0]}'")
+    return grid
+
+
 def load_scenario(path, overrides=()):
     """``(kind, config)`` of a scenario file, ``--set`` overrides applied."""
     data = _read(path)
@@ -182,11 +191,7 @@ def load_scenario(path, overrides=()):
         return kind, parse_mission(apply_overrides(data, ov), src)
     if kind == "closed_loop_grid":
         data = apply_overrides(data, ov)
-        grid = _section(GridSection, data.pop("grid", {}), f"{src} [grid]")
-        bad = [m for m in grid.methods if m not in MISSION_METHODS] + [b for b in grid.budgets if b not in BUDGET_NAMES]
-        if bad:
-            raise ConfigError(f"{src} [grid]: unknown method or budget '{bad[0]}'")
-        return kind, ClosedLoopGrid(grid, parse_mission(data, src))
+        return kind, ClosedLoopGrid(parse_grid(data.pop("grid", {}), src), parse_mission(data, src))
     if kind == "sweep":
         raise ConfigError(f"{src}: a sweep file: run it with `leafnbv sweep {src}`")
     raise ConfigError(f"{src}: 'kind' must be 'mission', 'closed_loop_grid' or 'offline', got {kind!r}")

@@ -7,8 +7,6 @@ and the reconstruction so far.
 
 from __future__ import annotations
 
-import csv
-import io
 import time
 from dataclasses import asdict
 from pathlib import Path
@@ -16,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from scenarios.metrics import f1_sensitivity
-from sim.atomicio import atomic_path, write_json_atomic, write_text_atomic
+from sim.atomicio import atomic_path, write_csv_atomic, write_json_atomic
 from sim.plant import LEAF, PlantCloud
 from sim.plantio import write_ply
 
@@ -79,18 +77,9 @@ def _chord_tour(rec, views) -> float:
     return tour_cost(distance_matrix(rec.cands.positions), views) if len(views) > 1 else 0.0
 
 
-def steps_csv(rec) -> str:
-    buf = io.StringIO()
-    if rec.steps:
-        w = csv.DictWriter(buf, fieldnames=list(rec.steps[0]))
-        w.writeheader()
-        w.writerows(rec.steps)
-    return buf.getvalue()
-
-
 def write_partial(rec, out: Path) -> None:
     """The summary (marked partial) and steps so far."""
-    write_text_atomic(out / "steps.csv", steps_csv(rec))
+    write_csv_atomic(out / "steps.csv", rec.steps)
     write_json_atomic(out / "summary.json", summary(rec, partial=True))
 
 
@@ -120,7 +109,7 @@ def write_final(rec, out: Path) -> dict:
     if s.output.figure:
         figure(rec, out / "mission.png")
     rec.timings.metrics += time.perf_counter() - t
-    write_text_atomic(out / "steps.csv", steps_csv(rec))
+    write_csv_atomic(out / "steps.csv", rec.steps)
     result = summary(rec, partial=False)
     write_json_atomic(out / "summary.json", result)
     return result

@@ -6,15 +6,13 @@ dict; the CLI only parses arguments and prints.
 
 from __future__ import annotations
 
-import csv
-import io
 import time
 from pathlib import Path
 
 import numpy as np
 
 from scenarios.plant_report import describe, occlusion_estimate
-from sim.atomicio import write_json_atomic, write_text_atomic
+from sim.atomicio import write_csv_atomic, write_json_atomic
 from sim.meshing import MeshParams, mesh_plant, write_obj
 from sim.plant import PlantCloud
 from sim.plantgen import generate_plant
@@ -69,15 +67,6 @@ def mesh_summary_rows(cloud: PlantCloud, meshes) -> list[dict]:
     return rows
 
 
-def _csv(rows: list[dict]) -> str:
-    buf = io.StringIO()
-    if rows:
-        w = csv.DictWriter(buf, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    return buf.getvalue()
-
-
 def mesh(path: Path, out_dir: Path, params: MeshParams = MeshParams(), progress: bool = True) -> dict:
     """Mesh every leaf of a plant file; write ``leaf_KKK.obj`` (double-sided), ``meshes.csv``, ``meshes.json``."""
     t0 = time.perf_counter()
@@ -88,7 +77,7 @@ def mesh(path: Path, out_dir: Path, params: MeshParams = MeshParams(), progress:
         if m.method != "none":
             write_obj(out_dir / f"leaf_{k:03d}.obj", m.vertices, m.triangles, two_sided=True)
     rows = mesh_summary_rows(cloud, meshes)
-    write_text_atomic(out_dir / "meshes.csv", _csv(rows))
+    write_csv_atomic(out_dir / "meshes.csv", rows)
     fit = [m.surface_to_points_p95 for m in meshes if m.method != "none"]
     summary = {
         "plant": cloud.name, "source": str(path), "leaves": len(meshes),

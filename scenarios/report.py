@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.atomicio import atomic_path, write_text_atomic
+from sim.atomicio import atomic_path, write_csv_atomic, write_text_atomic
 
 METHOD_LABEL = {"attention": "Benchmark (attention)", "cig": "CIG", "rh-cig": "RH-CIG", "oracle": "Oracle"}
 BUDGETS = ("B1", "B2", "B3")
@@ -129,20 +129,13 @@ def figure_f1(rows, path) -> Path:
 
 def write_reports(rows, out_dir) -> dict:
     """Write table_f1.md, table_surface.md, f1_vs_stage.png and runs.csv into ``out_dir``."""
-    import csv
-    import io
-
     out = Path(out_dir)
     write_text_atomic(out / "table_f1.md", table_f1(rows))
     write_text_atomic(out / "table_surface.md", table_surface(rows))
     figure_f1(rows, out / "f1_vs_stage.png")
     keys = ["plant", "cultivar", "stage", "budget", "budget_m", "method", "views", "tour_length_m", "budget_used",
             "covered_leaf_points", "reference_points", "f1", "precision", "recall", "seconds_plan"]
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=keys, extrasaction="ignore")
-    w.writeheader()
-    w.writerows(rows)
-    write_text_atomic(out / "runs.csv", buf.getvalue())
+    write_csv_atomic(out / "runs.csv", rows, keys)
     return {"tables": [str(out / "table_f1.md"), str(out / "table_surface.md")], "figure": str(out / "f1_vs_stage.png"),
             "csv": str(out / "runs.csv")}
 

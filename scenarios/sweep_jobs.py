@@ -14,7 +14,7 @@ from collections import Counter, defaultdict
 from pathlib import Path
 
 from scenarios.sweep_spec import Sweep, load_sweep
-from scenarios.sweep_store import ResultStore, StoreError, driver_lock
+from scenarios.sweep_store import ResultStore, StoreError, driver_lock, result_file
 
 
 def default_out(spec_path) -> Path:
@@ -24,23 +24,25 @@ def default_out(spec_path) -> Path:
 def run_sweep(spec_path, out=None, executor: str = "auto", workers: int = 2, scheduler: str | None = None,
               retry_failed: bool = False, overrides=(), progress: bool = True, on_outcome=None, executor_obj=None) -> dict:
     """Run (or resume) a sweep.  ``on_outcome(outcome, executor)`` is called after each outcome is stored."""
+    from scenarios.sweep_exec import make_executor
+
     sw = load_sweep(spec_path, overrides)
     out = (Path(out) if out else default_out(spec_path)).resolve()  # workers may run elsewhere
     with driver_lock(out):
-        return _drive(sw, spec_path, out, executor, workers, scheduler, retry_failed, overrides, progress, on_outcome,
-                      executor_obj)
+        ex = executor_obj or make_executor(executor, out, workers, scheduler)
+        counts, name, adopted = _drive(sw, ResultStore(out), ex, executor_obj is None, retry_failed, progress,
+                                       on_outcome)
+    st = sweep_status(spec_path, out, overrides, sw=sw)
+    return {"out": str(out), "executor": name, "ran": sum(counts.values()), "adopted": adopted,
+            "failed_now": counts["failed"], **{k: st[k] for k in ("runs", "done", "failed", "pending")}}
 
 
-def _drive(sw, spec_path, out, executor, workers, scheduler, retry_failed, overrides, progress, on_outcome,
-           executor_obj) -> dict:
-    from scenarios.sweep_exec import make_executor
-
-    store = ResultStore(out)
+def _drive(sw: Sweep, store: ResultStore, ex, own_executor: bool, retry_failed: bool, progress: bool, on_outcome):
+    """Hand the runs not yet done to ``ex`` and store each outcome; (counts, executor name, adopted)."""
     adopted = store.adopt_finished(sw.runs)
     done, failed = store.done_ids(), store.failed_ids()
     todo = [r for r in sw.runs if r.id not in done and (retry_failed or r.id not in failed)]
     by_id = {r.id: r for r in sw.runs}
-    ex = executor_obj or make_executor(executor, out, workers, scheduler)
     bar = None
     if progress:
         from tqdm import tqdm
@@ -60,11 +62,9 @@ def _drive(sw, spec_path, out, executor, workers, scheduler, retry_failed, overr
     finally:
         if bar is not None:
             bar.close()
-        if executor_obj is None:
+        if own_executor:
             ex.close()
-    st = sweep_status(spec_path, out, overrides, sw=sw)
-    return {"out": str(out), "executor": ex.name, "ran": sum(counts.values()), "adopted": adopted,
-            "failed_now": counts["failed"], **{k: st[k] for k in ("runs", "done", "failed", "pending")}}
+    return counts, ex.name, adopted
 
 
 def batches(runs, max_runs: int = 12) -> list[list[tuple[str, dict]]]:
@@ -89,8 +89,7 @@ def sweep_status(spec_path, out=None, overrides=(), sw: Sweep | None = None) -> 
         store, rows = None, {}  # nothing has run yet: everything is pending
     done = sum(1 for i in ids if i in rows and rows[i]["status"] == "done")
     failed = [rows[i] for i in ids if i in rows and rows[i]["status"] == "failed"]
-    pending_adoptable = sum(1 for r in sw.runs if r.id not in rows and
-                            (out / "runs" / r.id / "result.json").exists())
+    pending_adoptable = sum(1 for r in sw.runs if r.id not in rows and result_file(out, r.id).exists())
     st = {"sweep": str(sw.path), "store": str(out / "sweep.sqlite") + ("" if store else " (not created yet)"),
           "runs": len(ids), "done": done, "failed": len(failed),
           "pending": len(ids) - done - len(failed), "merged_duplicates": sw.duplicates}
@@ -124,11 +123,8 @@ def paper_row(rec: dict) -> dict:
 
 def sweep_report(spec_path, out=None, overrides=()) -> dict:
     """Paper-style tables and F1 figure from the store, one set per combination of the explicit axes."""
-    import csv
-    import io
-
     from scenarios.report import write_reports
-    from sim.atomicio import write_text_atomic
+    from sim.atomicio import write_csv_atomic
 
     sw = load_sweep(spec_path, overrides)
     out = Path(out) if out else default_out(spec_path)
@@ -138,25 +134,22 @@ def sweep_report(spec_path, out=None, overrides=()) -> dict:
         rec["axes"] = sw.runs[order[rec["id"]]].axes
     if not recs:
         raise FileNotFoundError(f"{out}: no finished runs of {sw.path} in the store (run `leafnbv sweep {sw.path}` first)")
+    rows = [paper_row(rec) for rec in recs]
     groups = defaultdict(list)
-    for rec in recs:
-        groups[tuple((k, rec["axes"][k]) for k in sw.axis_names)].append(paper_row(rec))
+    for rec, row in zip(recs, rows):
+        groups[tuple((k, rec["axes"][k]) for k in sw.axis_names)].append(row)
     report = out / "report"
     written = {}
-    for key, rows in sorted(groups.items(), key=lambda kv: str(kv[0])):
+    for key, group in sorted(groups.items(), key=lambda kv: str(kv[0])):
         name = "__".join(f"{k}={v}" for k, v in key) or "all"
-        written[name] = write_reports(rows, report / _safe(name))["tables"][0]
+        written[name] = write_reports(group, report / _safe(name))["tables"][0]
     # every run with its axes, one CSV for pandas / spreadsheets
     axis_cols = list(dict.fromkeys(k for rec in recs for k in rec["axes"]))
     value_cols = ["f1", "precision", "recall", "views", "tour_length_m", "budget_m", "budget_used", "seconds_plan"]
-    buf = io.StringIO()
-    w = csv.writer(buf)
-    w.writerow(["id", *axis_cols, *value_cols, "seconds", "host"])
-    for rec in recs:
-        row = paper_row(rec)
-        w.writerow([rec["id"], *(rec["axes"].get(k) for k in axis_cols), *(row.get(k) for k in value_cols),
-                    rec["seconds"], rec["host"]])
-    write_text_atomic(report / "runs.csv", buf.getvalue())
+    write_csv_atomic(report / "runs.csv",
+                     [{"id": rec["id"], **{k: row.get(k) for k in value_cols}, **rec["axes"], "seconds": rec["seconds"],
+                       "host": rec["host"]} for rec, row in zip(recs, rows)],
+                     ["id", *axis_cols, *value_cols, "seconds", "host"])
     st = sweep_status(spec_path, out, overrides, sw=sw)
     return {"report": str(report), "groups": written, "runs_in_report": len(recs), "pending": st["pending"],
             "failed": st["failed"], "csv": str(report / "runs.csv")}

@@ -29,8 +29,8 @@ from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
-from scenarios.config import BUDGET_NAMES, ConfigError, _section, apply_overrides, parse_offline
-from scenarios.mission_config import MISSION_METHODS, GridSection, _read, parse_mission
+from scenarios.config import BUDGET_NAMES, ConfigError, apply_overrides, parse_offline
+from scenarios.mission_config import _read, parse_grid, parse_mission
 from sim.stages import stage_name
 
 SWEEP_KEYS = ("kind", "base", "set", "axes")
@@ -184,10 +184,7 @@ def _mission_run(data: dict, src: str, axes: dict) -> RunSpec:
 
 def _grid_runs(data: dict, src: str, axes: dict) -> list[RunSpec]:
     data = dict(data)
-    grid = _section(GridSection, data.pop("grid", {}), f"{src} [grid]")
-    bad = [m for m in grid.methods if m not in MISSION_METHODS] + [b for b in grid.budgets if b not in BUDGET_NAMES]
-    if bad:
-        raise ConfigError(f"{src} [grid]: unknown method or budget '{bad[0]}'")
+    grid = parse_grid(data.pop("grid", {}), src)
     out = []
     for c, k, b, m in itertools.product(grid.cultivars, grid.stages, grid.budgets, grid.methods):
         d = _set_key(data, "plant.file", "", src)

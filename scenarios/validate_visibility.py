@@ -10,8 +10,6 @@ rendered instead of HPR visibility.
 
 from __future__ import annotations
 
-import csv
-import io
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -24,7 +22,7 @@ from planner.views import budgets, quarter_cylinder
 from planner.visibility import Frustum, HPRVisibility, RenderedVisibility
 from scenarios.metrics import f1_score
 from scenarios.rendering import WorldRenderer
-from sim.atomicio import write_json_atomic, write_text_atomic
+from sim.atomicio import write_csv_atomic, write_json_atomic
 from sim.camera import Intrinsics
 from sim.plant import PLANT_CLASSES, PlantCloud
 from sim.world import SimWorld
@@ -57,15 +55,6 @@ def agreement(hpr: np.ndarray, rendered: np.ndarray, mask: np.ndarray) -> Agreem
     both, na, nb = int(np.sum(a & b)), int(a.sum()), int(b.sum())
     union = na + nb - both
     return Agreement(both / union if union else 1.0, both / na if na else 1.0, both / nb if nb else 1.0, na, nb, both)
-
-
-def _csv(rows: list[dict]) -> str:
-    buf = io.StringIO()
-    if rows:
-        w = csv.DictWriter(buf, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    return buf.getvalue()
 
 
 def validate_plant(cloud: PlantCloud, out_dir, intrinsics: Intrinsics = Intrinsics.d405(), hpr_radius: float = 50.0,
@@ -140,8 +129,8 @@ def validate_plant(cloud: PlantCloud, out_dir, intrinsics: Intrinsics = Intrinsi
         "ms_per_view_render": 1e3 * t_render / len(views), "ms_per_view_hpr": 1e3 * t_hpr / len(views),
         "seconds": time.perf_counter() - t0,
     }
-    write_text_atomic(out / "views.csv", _csv(view_rows))
-    write_text_atomic(out / "leaves.csv", _csv(leaf_rows))
+    write_csv_atomic(out / "views.csv", view_rows)
+    write_csv_atomic(out / "leaves.csv", leaf_rows)
     write_json_atomic(out / "validation.json", summary)
     if rec is not None:
         rec.disconnect()

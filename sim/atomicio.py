@@ -8,6 +8,8 @@ temporary file is removed and the previous target, if any, is untouched.
 from __future__ import annotations
 
 import contextlib
+import csv
+import io
 import json
 import os
 import tempfile
@@ -47,3 +49,15 @@ def write_text_atomic(path: str | os.PathLike, text: str) -> None:
 def write_json_atomic(path: str | os.PathLike, obj) -> None:
     """Write ``obj`` as indented JSON to ``path`` atomically."""
     write_text_atomic(path, json.dumps(obj, indent=2, sort_keys=False) + "\n")
+
+
+def write_csv_atomic(path: str | os.PathLike, rows: list[dict], fieldnames=None) -> None:
+    """Write ``rows`` as CSV with a header to ``path`` atomically.  Columns are ``fieldnames`` (keys
+    not in it are left out) or the first row's keys; no rows and no ``fieldnames`` give an empty file."""
+    buf = io.StringIO()
+    names = list(fieldnames) if fieldnames is not None else (list(rows[0]) if rows else None)
+    if names is not None:
+        w = csv.DictWriter(buf, fieldnames=names, extrasaction="ignore")
+        w.writeheader()
+        w.writerows(rows)
+    write_text_atomic(path, buf.getvalue())
