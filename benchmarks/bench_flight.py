@@ -10,16 +10,16 @@ import time
 
 import numpy as np
 
-from flight.control import GeometricController
-from flight.fly import fly
-from flight.routing import Obstacle, route
-from flight.trajectory import Waypoint, plan_leg
-from planner.views import quarter_cylinder
-from scenarios.plant_jobs import BUNDLED_PLANT
-from sim.plant import PLANT_CLASSES, TABLE
-from sim.plantio import read_plant
-from sim.quadrotor import QuadrotorBody, crazyflie
-from sim.world import SimWorld
+from leafnbv.flight.control import GeometricController
+from leafnbv.flight.fly import fly
+from leafnbv.flight.routing import Obstacle, route
+from leafnbv.flight.trajectory import Waypoint, plan_leg
+from leafnbv.planner.views import quarter_cylinder
+from leafnbv.scenarios.cli.plant_jobs import BUNDLED_PLANT
+from leafnbv.sim.plant.cloud import PLANT_CLASSES, TABLE
+from leafnbv.sim.plant.io import read_plant
+from leafnbv.sim.quadrotor import QuadrotorBody, crazyflie
+from leafnbv.sim.world import SimWorld
 
 
 def main() -> None:

@@ -6,17 +6,14 @@ Run: ``.venv/bin/python benchmarks/bench_mavlink.py``.  Prints figures, asserts 
 
 from __future__ import annotations
 
-import os
 import sys
 import tempfile
 import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests" / "flight"))
-os.environ.setdefault("MAVLINK20", "1")
-
-from flight.mavlink_faults import Faults  # noqa: E402
-from scenarios.mavlink_jobs import dry_run  # noqa: E402
+from leafnbv.flight.mavlink.faults import Faults  # noqa: E402
+from leafnbv.scenarios.mavlink.dry_run import dry_run  # noqa: E402
 from test_mavlink import Link, sixty_items  # noqa: E402
 
 

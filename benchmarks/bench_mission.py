@@ -11,7 +11,7 @@ import os
 import tempfile
 import time
 
-from scenarios.mission_jobs import run_scenario
+from leafnbv.scenarios.mission.run import run_scenario
 
 
 def main() -> None:

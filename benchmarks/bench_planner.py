@@ -13,13 +13,13 @@ import time
 
 import numpy as np
 
-from planner.gains import CentroidGain, CountGain
-from planner.oracle import solve_oracle
-from planner.policies import Greedy, PlanningProblem, RecedingHorizon, plan
-from planner.views import budgets, quarter_cylinder
-from planner.visibility import HPRVisibility
-from sim.plant import PLANT_CLASSES
-from sim.plantgen import GenParams, generate_plant
+from leafnbv.planner.gains import CentroidGain, CountGain
+from leafnbv.planner.oracle import solve_oracle
+from leafnbv.planner.policies import Greedy, PlanningProblem, RecedingHorizon, plan
+from leafnbv.planner.views import budgets, quarter_cylinder
+from leafnbv.planner.visibility import HPRVisibility
+from leafnbv.sim.plant.cloud import PLANT_CLASSES
+from leafnbv.sim.plant.generator import GenParams, generate_plant
 
 
 def hpr_ms(points, cands, n=4) -> float:
@@ -61,8 +61,8 @@ def main() -> None:
         _, info = solve_oracle(p, time_limit=60)
         print(f"oracle {bn}: {info.seconds:.1f} s, {info.status}, gap {info.mip_gap:.4f}, {info.n_groups} groups")
     if a.grid:
-        from scenarios.config import load_offline
-        from scenarios.offline import run_offline
+        from leafnbv.scenarios.config.offline import load_offline
+        from leafnbv.scenarios.offline.runner import run_offline
 
         s = load_offline("scenarios/paper.toml", ['planner.methods=["attention", "cig", "rh-cig"]'])
         with tempfile.TemporaryDirectory() as d:

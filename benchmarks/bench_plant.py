@@ -15,9 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.meshing import MeshParams, mesh_plant
-from sim.plantgen import GenParams, generate_plant
-from sim.plantio import read_xyz, write_xyz
+from leafnbv.sim.plant.meshing import MeshParams, mesh_plant
+from leafnbv.sim.plant.generator import GenParams, generate_plant
+from leafnbv.sim.plant.io import read_xyz, write_xyz
 
 
 def bench_load(tmp: Path) -> None:

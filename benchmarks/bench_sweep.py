@@ -29,11 +29,11 @@ def main() -> None:
     spec.write_text(f'kind = "sweep"\nbase = "{REPO / "scenarios" / "paper_offline.toml"}"\n[set]\n'
                     f'"plants.stages" = {a.stages}\n"planner.methods" = {methods}\n')
 
-    from scenarios.sweep_exec import make_executor
-    from scenarios.sweep_jobs import run_sweep
-    from scenarios.sweep_spec import load_sweep
-    from scenarios.sweep_store import ResultStore
-    from scenarios.sweep_worker import _prepared
+    from leafnbv.scenarios.sweep.executors import make_executor
+    from leafnbv.scenarios.sweep.driver import run_sweep
+    from leafnbv.scenarios.sweep.spec import load_sweep
+    from leafnbv.scenarios.sweep.store import ResultStore
+    from leafnbv.scenarios.sweep.worker import _prepared
 
     n = len(load_sweep(spec).runs)
     print(f"paper offline grid: {n} runs ({len(a.stages)} stages x 2 cultivars x 3 budgets x {methods.count(',') + 1} "

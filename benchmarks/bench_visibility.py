@@ -11,13 +11,13 @@ from __future__ import annotations
 import tempfile
 import time
 
-from planner.views import quarter_cylinder
-from planner.visibility import HPRVisibility, RenderedVisibility
-from scenarios.rendering import WorldRenderer
-from sim.camera import Intrinsics
-from sim.plant import PLANT_CLASSES, TABLE
-from sim.plantgen import GenParams, generate_plant
-from sim.world import SimWorld
+from leafnbv.planner.views import quarter_cylinder
+from leafnbv.planner.visibility import HPRVisibility, RenderedVisibility
+from leafnbv.sim.renderer import WorldRenderer
+from leafnbv.sim.camera import Intrinsics
+from leafnbv.sim.plant.cloud import PLANT_CLASSES, TABLE
+from leafnbv.sim.plant.generator import GenParams, generate_plant
+from leafnbv.sim.world import SimWorld
 
 
 def per_view_ms(model, cands, n: int) -> float:

@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from sim.quadrotor import QuadParams, allocation
+from leafnbv.sim.quadrotor import QuadParams, allocation
 
 G = 9.81
 

@@ -14,8 +14,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from flight.control import Controller, Reference, quat_to_rot
-from flight.trajectory import Leg
+from leafnbv.flight.control import Controller, Reference, quat_to_rot
+from leafnbv.flight.trajectory import Leg
 
 OK, COLLISION, DIVERGED, TIMEOUT = "OK", "COLLISION", "DIVERGED", "TIMEOUT"
 

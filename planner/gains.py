@@ -11,7 +11,7 @@ from typing import Protocol
 
 import numpy as np
 
-from planner.state import ObservationState
+from leafnbv.planner.state import ObservationState
 
 
 class Gain(Protocol):

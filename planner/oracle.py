@@ -31,8 +31,8 @@ import numpy as np
 from scipy import sparse
 from scipy.optimize import Bounds, LinearConstraint, milp
 
-from planner.policies import PlanningProblem, PlanResult
-from planner.views import tour_cost
+from leafnbv.planner.policies import PlanningProblem, PlanResult
+from leafnbv.planner.views import tour_cost
 
 
 @dataclass(frozen=True)

@@ -22,9 +22,9 @@ from typing import Protocol
 
 import numpy as np
 
-from planner.gains import Gain
-from planner.state import ObservationState
-from planner.views import CandidateSet, distance_matrix, tour_cost
+from leafnbv.planner.gains import Gain
+from leafnbv.planner.state import ObservationState
+from leafnbv.planner.views import CandidateSet, distance_matrix, tour_cost
 
 EPS = 1e-9  # metres of slack on budget comparisons (float sums of the same legs)
 

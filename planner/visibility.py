@@ -16,8 +16,8 @@ from typing import Protocol
 
 import numpy as np
 
-from planner.hpr import PAPER_RADIUS, VisibilityError, hpr_visible
-from planner.views import View
+from leafnbv.planner.hpr import PAPER_RADIUS, VisibilityError, hpr_visible
+from leafnbv.planner.views import View
 
 
 class VisibilityModel(Protocol):

@@ -15,11 +15,11 @@ y left, z up), X configuration with rotors 0 front-left, 1 rear-left,
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 
 import numpy as np
 
-ASSETS = Path(__file__).resolve().parent.parent / "assets"
+from leafnbv import ASSETS_DIR
+
 RPM2_TO_RAD2 = (60.0 / (2.0 * np.pi)) ** 2  # N/RPM^2 -> N/(rad/s)^2
 
 
@@ -154,7 +154,7 @@ class QuadrotorBody:
         pb, c = world.pb, world.client
         self.world, self.p, self.wind = world, params, wind
         quat = pb.getQuaternionFromEuler([0, 0, yaw])
-        self.uid = pb.loadURDF(str(ASSETS / params.urdf), basePosition=list(position), baseOrientation=quat,
+        self.uid = pb.loadURDF(str(ASSETS_DIR / params.urdf), basePosition=list(position), baseOrientation=quat,
                                flags=pb.URDF_USE_INERTIA_FROM_FILE, physicsClientId=c)
         # mass/inertia from the scenario, not only the file; the gimbal link's mass is part of the total
         gimbal_mass = pb.getDynamicsInfo(self.uid, 0, physicsClientId=c)[0]

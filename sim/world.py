@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.meshing import LeafMesh, MeshParams, blob_mesh, default_cache_dir, mesh_leaf_cached, write_obj
-from sim.plant import LEAF_CLASSES, PLANT_CLASSES, TABLE, PlantCloud
+from leafnbv.sim.plant.meshing import LeafMesh, MeshParams, blob_mesh, default_cache_dir, mesh_leaf_cached, write_obj
+from leafnbv.sim.plant.cloud import LEAF_CLASSES, PLANT_CLASSES, TABLE, PlantCloud
 
 
 @dataclass(frozen=True)

@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from flight.control import GeometricController, Reference, quat_to_rot
-from flight.fly import COLLISION, DIVERGED, OK, fly
-from flight.trajectory import Waypoint, plan_chain, plan_leg
-from sim.quadrotor import QuadrotorBody, WindParams, crazyflie, rotor_wrench
-from sim.world import SimWorld
+from leafnbv.flight.control import GeometricController, Reference, quat_to_rot
+from leafnbv.flight.fly import COLLISION, DIVERGED, OK, fly
+from leafnbv.flight.trajectory import Waypoint, plan_chain, plan_leg
+from leafnbv.sim.quadrotor import QuadrotorBody, WindParams, crazyflie, rotor_wrench
+from leafnbv.sim.world import SimWorld
 
 P = crazyflie()
 

@@ -10,16 +10,16 @@ import pytest
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
-from flight.mavlink_faults import Faults, add_faults  # noqa: E402
-from flight.mavlink_frames import (Home, enu_to_geodetic, enu_to_ned, geodetic_to_enu, heading_deg_to_yaw_enu,  # noqa: E402
+from leafnbv.flight.mavlink.faults import Faults, add_faults  # noqa: E402
+from leafnbv.flight.mavlink.frames import (Home, enu_to_geodetic, enu_to_ned, geodetic_to_enu, heading_deg_to_yaw_enu,  # noqa: E402
                                    ned_to_enu, yaw_enu_to_heading_deg)
-from flight.mavlink_link import (GroundLink, LinkParams, MavlinkTimeout, Tlog, attach_tlog, frame_per_datagram,
+from leafnbv.flight.mavlink.link import (GroundLink, LinkParams, MavlinkTimeout, Tlog, attach_tlog, frame_per_datagram,
                                  open_connection)  # noqa: E402
-from flight.mavlink_mission import (CMD_IMAGE_START_CAPTURE, CMD_NAV_LAND, CMD_NAV_TAKEOFF, CMD_NAV_WAYPOINT,  # noqa: E402
+from leafnbv.flight.mavlink.mission import (CMD_IMAGE_START_CAPTURE, CMD_NAV_LAND, CMD_NAV_TAKEOFF, CMD_NAV_WAYPOINT,  # noqa: E402
                                     MissionFileError, build_mission, read_wpl, write_wpl)
-from flight.mavlink_vehicle import SimVehicle  # noqa: E402
-from flight.trajectory import Limits, Waypoint  # noqa: E402
-from scenarios.mavlink_jobs import free_udp_port  # noqa: E402
+from leafnbv.flight.mavlink.vehicle import SimVehicle  # noqa: E402
+from leafnbv.flight.trajectory import Limits, Waypoint  # noqa: E402
+from leafnbv.scenarios.mavlink.dry_run import free_udp_port  # noqa: E402
 
 
 def test_enu_ned_and_headings():
@@ -208,7 +208,7 @@ def test_tlog_reads_back_with_mavutil(tmp_path):
 
 
 def test_auto_without_a_mission_is_refused():
-    from flight.mavlink_link import MavlinkRejected
+    from leafnbv.flight.mavlink.link import MavlinkRejected
 
     lk = Link()
     try:
@@ -219,7 +219,7 @@ def test_auto_without_a_mission_is_refused():
 
 
 def test_setpoint_stream_reaches_the_vehicle():
-    from flight.trajectory import plan_leg
+    from leafnbv.flight.trajectory import plan_leg
 
     lk = Link()
     try:
@@ -241,9 +241,9 @@ def test_setpoint_stream_reaches_the_vehicle():
 def test_guided_setpoints_fly_the_vehicle_and_telemetry_reports_it():
     """End to end: GUIDED + armed, a streamed Ruckig reference flies the simulated body in pybullet to the
     leg's end, and the ground hears LOCAL_POSITION_NED (NED) saying so."""
-    from flight.trajectory import plan_leg
-    from sim.quadrotor import QuadrotorBody, preset
-    from sim.world import SimWorld
+    from leafnbv.flight.trajectory import plan_leg
+    from leafnbv.sim.quadrotor import QuadrotorBody, preset
+    from leafnbv.sim.world import SimWorld
 
     start, goal = np.array([0.0, 0.0, 0.5]), np.array([0.3, 0.2, 0.6])
     with SimWorld() as world:

@@ -5,8 +5,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from flight.routing import Obstacle, RoutingError, RoutingParams, min_clearance, path_length, route
-from flight.trajectory import Limits, Waypoint, plan_chain, plan_leg, wrap_angle
+from leafnbv.flight.routing import Obstacle, RoutingError, RoutingParams, min_clearance, path_length, route
+from leafnbv.flight.trajectory import Limits, Waypoint, plan_chain, plan_leg, wrap_angle
 
 vec = st.tuples(*[st.floats(-1, 1)] * 3)
 

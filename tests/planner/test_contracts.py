@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from planner.gains import CentroidGain, CountGain
-from planner.state import ObservationState
-from planner.views import View, look_at_rotation, matrix_to_quat
-from planner.visibility import HPRVisibility, RenderedVisibility
+from leafnbv.planner.gains import CentroidGain, CountGain
+from leafnbv.planner.state import ObservationState
+from leafnbv.planner.views import View, look_at_rotation, matrix_to_quat
+from leafnbv.planner.visibility import HPRVisibility, RenderedVisibility
 
 
 class PlaneRenderer:

@@ -2,8 +2,8 @@
 
 import numpy as np
 
-from planner.gains import CentroidGain, CountGain, make_gain
-from planner.state import ObservationState
+from leafnbv.planner.gains import CentroidGain, CountGain, make_gain
+from leafnbv.planner.state import ObservationState
 
 E = np.e
 

@@ -7,10 +7,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from planner.gains import CentroidGain, CountGain
-from planner.oracle import solve_oracle, visibility_groups
-from planner.policies import Greedy, PlanningProblem, RecedingHorizon, plan
-from planner.views import CandidateSet, CylinderParams, View, tour_cost
+from leafnbv.planner.gains import CentroidGain, CountGain
+from leafnbv.planner.oracle import solve_oracle, visibility_groups
+from leafnbv.planner.policies import Greedy, PlanningProblem, RecedingHorizon, plan
+from leafnbv.planner.views import CandidateSet, CylinderParams, View, tour_cost
 
 
 def toy_problem(seed: int, m: int, n: int = 60, budget_factor: float = 1.0) -> PlanningProblem:

@@ -2,8 +2,8 @@
 
 import numpy as np
 
-from planner.views import View, look_at_rotation, matrix_to_quat
-from planner.visibility import RenderedVisibility, project_visible
+from leafnbv.planner.views import View, look_at_rotation, matrix_to_quat
+from leafnbv.planner.visibility import RenderedVisibility, project_visible
 
 
 class Frame:

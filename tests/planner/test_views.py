@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from planner.views import CylinderParams, budgets, distance_matrix, matrix_to_quat, quarter_cylinder, quat_to_matrix, tour_cost
+from leafnbv.planner.views import CylinderParams, budgets, distance_matrix, matrix_to_quat, quarter_cylinder, quat_to_matrix, tour_cost
 
 
 def test_paper_defaults():

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-import planner.visibility as pv
-from planner.hpr import VisibilityError, hpr_visible
-from planner.views import View, look_at_rotation, matrix_to_quat
-from planner.visibility import Frustum, HPRVisibility
+import leafnbv.planner.visibility as pv
+from leafnbv.planner.hpr import VisibilityError, hpr_visible
+from leafnbv.planner.views import View, look_at_rotation, matrix_to_quat
+from leafnbv.planner.visibility import Frustum, HPRVisibility
 
 
 def sphere(n=4000, r=0.05, seed=0):

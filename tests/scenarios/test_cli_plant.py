@@ -3,8 +3,8 @@
 import json
 
 
-from scenarios.cli import main
-from sim.plantio import read_plant
+from leafnbv.scenarios.cli.main import main
+from leafnbv.sim.plant.io import read_plant
 
 
 def test_generate_info_mesh(tmp_path, capsys):

@@ -4,21 +4,21 @@ import json
 
 import numpy as np
 
-from scenarios.cli import main
-from scenarios.fly_jobs import plan_views
-from scenarios.plant_jobs import BUNDLED_PLANT
-from scenarios.rerun_log import entity_rows
-from flight.routing import Obstacle, min_clearance
-from planner.views import quarter_cylinder
-from sim.plant import PLANT_CLASSES
-from sim.plantio import read_plant
+from leafnbv.scenarios.cli.main import main
+from leafnbv.scenarios.cli.fly_route import plan_views
+from leafnbv.scenarios.cli.plant_jobs import BUNDLED_PLANT
+from leafnbv.scenarios.viz.rerun import entity_rows
+from leafnbv.flight.routing import Obstacle, min_clearance
+from leafnbv.planner.views import quarter_cylinder
+from leafnbv.sim.plant.cloud import PLANT_CLASSES
+from leafnbv.sim.plant.io import read_plant
 
 
 def test_cross_column_leg_is_routed_clear_of_the_plant():
     model = read_plant(BUNDLED_PLANT).crop_classes(PLANT_CLASSES)
     cands = quarter_cylinder(*model.bounds())
     obs = Obstacle.from_points(model.points, cands.centre[:2])
-    plan = plan_views(cands, [3, 19], obs, __import__("sim.quadrotor", fromlist=["x"]).crazyflie())
+    plan = plan_views(cands, [3, 19], obs, __import__("leafnbv.sim.quadrotor", fromlist=["x"]).crazyflie())
     path = np.vstack([leg.start.position for leg in plan.legs] + [plan.legs[-1].end.position])
     assert len(plan.legs) > 1  # the 0 deg -> 90 deg chord cuts the plant
     ends = np.vstack([plan.waypoints[0].position, plan.waypoints[-1].position])

@@ -2,8 +2,8 @@
 
 import json
 
-from flight.mavlink_mission import read_wpl
-from scenarios.cli import main
+from leafnbv.flight.mavlink.mission import read_wpl
+from leafnbv.scenarios.cli.main import main
 
 REDUCED = ["--set", "views.n_rows=3", "--set", 'planner.budget="B1"', "--set", "camera.width=160", "--set", "camera.height=90"]
 

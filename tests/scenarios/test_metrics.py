@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from scenarios.metrics import (
+from leafnbv.scenarios.evaluation.metrics import (
     F1Result,
     MetricsInputError,
     compare_meshes,
@@ -17,7 +17,7 @@ from scenarios.metrics import (
     sample_surface_with_faces,
     tour_summary,
 )
-from sim.meshing import MeshParams
+from leafnbv.sim.plant.meshing import MeshParams
 
 SIDE = 0.04  # 4 cm sheets sampled every 1 mm keep Poisson at about a second
 PAPER = MeshParams.paper()

@@ -5,10 +5,10 @@ from pathlib import Path
 
 import pytest
 
-from scenarios.cli import main
-from scenarios.config import ConfigError
-from scenarios.mission_config import load_scenario
-from scenarios.mission_jobs import compare, run_scenario
+from leafnbv.scenarios.cli.main import main
+from leafnbv.scenarios.config.offline import ConfigError
+from leafnbv.scenarios.config.mission import load_scenario
+from leafnbv.scenarios.mission.run import compare, run_scenario
 
 PRESETS = sorted(Path("scenarios").glob("*.toml"))
 REDUCED = {
@@ -54,7 +54,7 @@ def test_mission_is_deterministic_and_compare_prints_both(tmp_path):
 
 
 def test_crash_mid_mission_leaves_a_valid_partial_summary(tmp_path, monkeypatch):
-    import scenarios.mission as m
+    import leafnbv.scenarios.mission.loop as m
 
     real = m.fly
     calls = {"n": 0}

@@ -3,9 +3,9 @@
 
 import pytest
 
-from scenarios.config import ConfigError, load_offline, parse_offline
-from scenarios.offline import collect, run_offline
-from scenarios.report import write_reports
+from leafnbv.scenarios.config.offline import ConfigError, load_offline, parse_offline
+from leafnbv.scenarios.offline.runner import collect, run_offline
+from leafnbv.scenarios.report.tables import write_reports
 
 SMALL = {
     "plants": {"cultivars": ["B"], "stages": [1], "voxel": 0.004},

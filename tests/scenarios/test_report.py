@@ -1,6 +1,6 @@
 """Report tables on hand-made rows: Table II's improvement formula, bold best, section replacement."""
 
-from scenarios.report import replace_section, table_f1, table_surface
+from leafnbv.scenarios.report.tables import replace_section, table_f1, table_surface
 
 
 def row(plant, budget, method, f1, hd=None):

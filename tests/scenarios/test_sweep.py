@@ -12,10 +12,10 @@ from pathlib import Path
 
 import pytest
 
-from scenarios.sweep_exec import ExecutorError, ProcessPool, make_executor
-from scenarios.sweep_jobs import run_sweep, sweep_report, sweep_status
-from scenarios.sweep_spec import load_sweep
-from scenarios.sweep_store import Outcome, ResultStore, StoreError
+from leafnbv.scenarios.sweep.executors import ExecutorError, ProcessPool, make_executor
+from leafnbv.scenarios.sweep.driver import run_sweep, sweep_report, sweep_status
+from leafnbv.scenarios.sweep.spec import load_sweep
+from leafnbv.scenarios.sweep.store import Outcome, ResultStore, StoreError
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -97,7 +97,7 @@ def test_a_killed_pool_worker_loses_and_duplicates_nothing(tmp_path, sweep_file)
 def test_a_run_that_kills_its_worker_every_time_is_failed_and_the_rest_finish(tmp_path, monkeypatch, sweep_file):
     if multiprocessing.get_start_method() != "fork":
         pytest.skip("the poisoned run is planted by patching the parent, which only forked workers inherit")
-    import scenarios.sweep_worker as worker
+    import leafnbv.scenarios.sweep.worker as worker
 
     spec = sweep_file()
     poison = load_sweep(spec).runs[5]
@@ -117,7 +117,7 @@ def test_a_run_that_kills_its_worker_every_time_is_failed_and_the_rest_finish(tm
 
 def test_dask_local_cluster_survives_a_killed_worker(tmp_path, sweep_file):
     pytest.importorskip("dask.distributed")
-    from scenarios.sweep_exec import DaskExecutor
+    from leafnbv.scenarios.sweep.executors import DaskExecutor
 
     spec = sweep_file(stages="[1, 2, 3]")
     ex = DaskExecutor(str(tmp_path / "dask"), workers=2)
@@ -149,7 +149,7 @@ def _default_sigint():
 
 def _sweep_process(spec, out, cache, workers=1):
     env = {**os.environ, "LEAFNBV_CACHE": str(cache)}
-    return subprocess.Popen([sys.executable, "-m", "scenarios.cli", "sweep", str(spec), "--out", str(out),
+    return subprocess.Popen([sys.executable, "-m", "leafnbv.scenarios.cli", "sweep", str(spec), "--out", str(out),
                              "--workers", str(workers)], cwd=REPO, env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, preexec_fn=_default_sigint)
 
@@ -224,8 +224,8 @@ def test_a_finished_run_missing_from_the_store_is_adopted_not_rerun(tmp_path, sw
 def test_failed_runs_are_recorded_and_retried_only_on_request(tmp_path, sweep_file):
     plants = tmp_path / "plants"
     plants.mkdir()
-    from sim.plantgen import generate_plant
-    from sim.plantio import write_plant
+    from leafnbv.sim.plant.generator import generate_plant
+    from leafnbv.sim.plant.io import write_plant
 
     write_plant(generate_plant("B", 1, 0).cloud.voxel_downsample(0.004), plants / "good.xyz")
     (plants / "broken.xyz").write_text("//X Y Z R G B class instance\n1 2 3 4 5 6 1 0\n1 2 oops 4 5 6 1 0\n")
@@ -263,7 +263,7 @@ def test_report_rebuilds_tables_per_axis_value(tmp_path, sweep_file):
 
 
 def test_cli_sweep_status_and_report(tmp_path, capsys, sweep_file):
-    from scenarios.cli import main
+    from leafnbv.scenarios.cli.main import main
 
     spec = sweep_file()
     out = str(tmp_path / "out")
@@ -294,7 +294,7 @@ def test_a_mission_sweep_runs_and_reports(tmp_path):
 
 
 def test_dask_is_imported_only_when_asked_for(tmp_path, monkeypatch, sweep_file):
-    code = ("import sys; from scenarios.cli import main; "
+    code = ("import sys; from leafnbv.scenarios.cli import main; "
             f"assert main(['sweep', {str(sweep_file())!r}, '--out', {str(tmp_path / 'o')!r}, '--workers', '2']) == 0; "
             "assert 'distributed' not in sys.modules and 'dask' not in sys.modules, 'dask was imported'")
     done = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=300)
@@ -305,7 +305,7 @@ def test_dask_is_imported_only_when_asked_for(tmp_path, monkeypatch, sweep_file)
 
 
 def test_a_second_driver_on_the_same_folder_is_refused(tmp_path, sweep_file):
-    from scenarios.sweep_store import driver_lock
+    from leafnbv.scenarios.sweep.store import driver_lock
 
     spec = sweep_file()
     with driver_lock(tmp_path / "out"):
@@ -326,8 +326,8 @@ def test_report_labels_shared_runs_by_the_sweep_asked_for(tmp_path, sweep_file):
 
 
 def test_runs_of_a_batch_in_flight_are_reported_once_each_as_they_finish(tmp_path):
-    from scenarios.sweep_exec import _finished_early, _once
-    from sim.atomicio import write_json_atomic
+    from leafnbv.scenarios.sweep.executors import _finished_early, _once
+    from leafnbv.atomicio import write_json_atomic
 
     out = str(tmp_path)
     batch = [("a" * 16, {}), ("b" * 16, {}), ("c" * 16, {})]

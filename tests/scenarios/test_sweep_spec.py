@@ -5,9 +5,9 @@ from pathlib import Path
 
 import pytest
 
-from scenarios.config import ConfigError
-from scenarios.sweep_jobs import batches
-from scenarios.sweep_spec import load_sweep, prepare_key
+from leafnbv.scenarios.config.offline import ConfigError
+from leafnbv.scenarios.sweep.driver import batches
+from leafnbv.scenarios.sweep.spec import load_sweep, prepare_key
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -41,8 +41,8 @@ def test_run_ids_name_what_is_computed_not_how_it_is_written(tmp_path, sweep_fil
     plain = {r.id for r in load_sweep(sweep_file()).runs}
     ints = sweep_file(extra='"views.arc_deg" = [0, 90]', name="i.toml")
     assert {r.id for r in load_sweep(ints).runs} == plain  # [0, 90] is [0.0, 90.0]
-    from sim.plantgen import generate_plant
-    from sim.plantio import write_plant
+    from leafnbv.sim.plant.generator import generate_plant
+    from leafnbv.sim.plant.io import write_plant
 
     for d in ("a", "b"):
         (tmp_path / d).mkdir()

@@ -5,10 +5,10 @@ import json
 import numpy as np
 import pytest
 
-from scenarios.rerun_log import entity_rows
-from scenarios.validate_visibility import agreement, validate_plant
-from sim.camera import Intrinsics
-from sim.plantgen import generate_plant
+from leafnbv.scenarios.viz.rerun import entity_rows
+from leafnbv.scenarios.validate.visibility import agreement, validate_plant
+from leafnbv.sim.camera import Intrinsics
+from leafnbv.sim.plant.generator import generate_plant
 
 
 def test_agreement_by_hand():

@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from planner.views import look_at_rotation
-from sim import organs
-from sim.camera import Intrinsics, NoiseModel, render
-from sim.meshing import write_obj
-from sim.world import SimWorld
+from leafnbv.planner.views import look_at_rotation
+from leafnbv.sim.plant import organs
+from leafnbv.sim.camera import Intrinsics, NoiseModel, render
+from leafnbv.sim.plant.meshing import write_obj
+from leafnbv.sim.world import SimWorld
 
 
 def pose(pos, target=(0, 0, 0), roll=False):
@@ -57,7 +57,7 @@ def test_sphere_at_known_distance(tmp_path):
 
 
 def test_segmentation_labels_match_the_leaf_hit(tmp_path):
-    from sim.plant import PlantCloud
+    from leafnbv.sim.plant.cloud import PlantCloud
 
     # two flat square "leaves" side by side at z = 0.1, and a stem point cluster
     g = np.linspace(0, 0.04, 41)
@@ -66,7 +66,7 @@ def test_segmentation_labels_match_the_leaf_hit(tmp_path):
     cls = np.ones(len(pts), int)
     inst = np.r_[np.zeros(len(sq), int), np.full(len(sq), 3)]
     cloud = PlantCloud(pts, np.zeros((len(pts), 3)), cls, inst)
-    from sim.world import WorldParams
+    from leafnbv.sim.world import WorldParams
 
     with SimWorld(WorldParams(ground=False)) as w:
         w.load_plant(cloud, cache_dir=tmp_path)

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from sim import organs
-from sim.meshing import MeshParams, double_sided, mesh_leaf, mesh_leaf_cached, mesh_plant, read_obj, write_obj
-from sim.plant import PlantCloud
+from leafnbv.sim.plant import organs
+from leafnbv.sim.plant.meshing import MeshParams, double_sided, mesh_leaf, mesh_leaf_cached, mesh_plant, read_obj, write_obj
+from leafnbv.sim.plant.cloud import PlantCloud
 
 
 def curved_leaf(seed=0):
@@ -67,7 +67,7 @@ def test_obj_round_trip(tmp_path):
 def test_cache_reuses_meshes(tmp_path, monkeypatch):
     pts, _ = curved_leaf(2)
     first = mesh_leaf_cached(pts, cache_dir=tmp_path)
-    import sim.meshing as sm
+    import leafnbv.sim.plant.meshing as sm
 
     def fail(*a, **k):
         raise AssertionError("cache miss: mesh_leaf was called again")

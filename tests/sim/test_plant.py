@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sim.plant import PlantCloud
+from leafnbv.sim.plant.cloud import PlantCloud
 
 
 def test_arrays_are_read_only_and_shapes_checked():

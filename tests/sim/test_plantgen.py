@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from scenarios.plant_report import occlusion_estimate
-from sim.plant import BERRY, EMERGENT_LEAF, FLOWER, LEAF, STEM
-from sim.plantgen import generate_plant
-from sim.plantio import read_xyz, write_xyz
-from sim.stages import parse_stage, stage_name, stage_spec
+from leafnbv.scenarios.report.plant import occlusion_estimate
+from leafnbv.sim.plant.cloud import BERRY, EMERGENT_LEAF, FLOWER, LEAF, STEM
+from leafnbv.sim.plant.generator import generate_plant
+from leafnbv.sim.plant.io import read_xyz, write_xyz
+from leafnbv.sim.plant.stages import parse_stage, stage_name, stage_spec
 
 # FACTS.md: (plant, stage) -> (leaves, leaf area cm^2), the dataset authors' figures.
 PUBLISHED = {

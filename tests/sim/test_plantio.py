@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sim.plant import PlantCloud
-from sim.plantio import PlantFileError, read_plant, read_ply, read_xyz, write_ply, write_xyz
+from leafnbv.sim.plant.cloud import PlantCloud
+from leafnbv.sim.plant.io import PlantFileError, read_plant, read_ply, read_xyz, write_ply, write_xyz
 
 DATA = Path(__file__).resolve().parent.parent / "data"
 
@@ -155,7 +155,7 @@ def test_failed_write_leaves_previous_file(tmp_path, monkeypatch):
     c = _cloud(20)
     p = write_xyz(c, tmp_path / "keep.xyz")
     before = p.read_text()
-    import sim.plantio as pio
+    import leafnbv.sim.plant.io as pio
 
     def boom(*a, **k):
         raise OSError("disk full")

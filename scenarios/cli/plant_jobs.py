@@ -1,0 +1,115 @@
+"""Plant-layer jobs behind the CLI: generate, describe and mesh a plant, and the demo.
+
+Each job is a plain function from arguments to files on disk plus a summary
+dict; the CLI only parses arguments and prints.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from leafnbv import ASSETS_DIR
+
+from leafnbv.scenarios.report.plant import describe, occlusion_estimate
+from leafnbv.atomicio import write_csv_atomic, write_json_atomic
+from leafnbv.sim.plant.meshing import MeshParams, mesh_plant, write_obj
+from leafnbv.sim.plant.cloud import PlantCloud
+from leafnbv.sim.plant.generator import generate_plant
+from leafnbv.sim.plant.io import read_plant, write_plant, write_xyz
+
+#: The bundled default plant (generated, cultivar A, stage 7, seed 0, 2 mm voxels).
+BUNDLED_PLANT = ASSETS_DIR / "plant_A2_20220620_a.xyz"
+
+
+def generate(cultivar: str, stage: int, seed: int, out: Path, voxel: float | None = None, decimals: int = 6) -> dict:
+    """Generate a plant and write it (``.xyz`` LAST-Straw millimetres, or ``.ply``)."""
+    t0 = time.perf_counter()
+    plant = generate_plant(cultivar, stage, seed)
+    cloud = plant.cloud.voxel_downsample(voxel) if voxel else plant.cloud
+    if Path(out).suffix.lower() == ".ply":
+        write_plant(cloud, out)
+    else:
+        write_xyz(cloud, out, decimals=decimals)
+    return {
+        "file": str(out), "name": cloud.name, "points": len(cloud), "leaves": cloud.n_leaves,
+        "leaf_area_cm2": round(plant.total_leaf_area_m2 * 1e4, 1),
+        "target_leaf_area_cm2": round(plant.spec.leaf_area_m2 * 1e4, 1),
+        "figures": "published" if plant.spec.published else "interpolated",
+        "seconds": round(time.perf_counter() - t0, 3),
+    }
+
+
+def info(path: Path, occlusion: bool = True) -> dict:
+    """Describe a plant file; optionally estimate occlusion from an outside ring (HPR)."""
+    cloud = read_plant(path, require_labels=False, require_leaves=False)
+    out = describe(cloud)
+    if occlusion and cloud.n_leaves:
+        for label, radius in (("paper_r50", 50.0), ("r5", 5.0)):
+            est = occlusion_estimate(cloud, hpr_radius=radius)
+            out[f"hidden_leaf_fraction_{label}"] = round(est.hidden_fraction, 4)
+        out["occlusion_views"] = est.n_views
+    return out
+
+
+def mesh_summary_rows(cloud: PlantCloud, meshes) -> list[dict]:
+    """One plain-value row per leaf: key, points, method, triangles, area, fit distances (mm)."""
+    rows = []
+    for k, m in enumerate(meshes):
+        cls, inst = (int(x) for x in cloud.leaf_keys[k])
+        rows.append({
+            "leaf": k, "class": cls, "instance": inst, "points": m.n_points, "method": m.method,
+            "triangles": m.n_triangles, "area_cm2": round(m.area * 1e4, 2),
+            "surface_to_points_p95_mm": None if np.isnan(m.surface_to_points_p95) else round(m.surface_to_points_p95 * 1e3, 3),
+            "points_to_surface_p95_mm": None if np.isnan(m.points_to_surface_p95) else round(m.points_to_surface_p95 * 1e3, 3),
+            "note": m.note,
+        })
+    return rows
+
+
+def mesh(path: Path, out_dir: Path, params: MeshParams = MeshParams(), progress: bool = True) -> dict:
+    """Mesh every leaf of a plant file; write ``leaf_KKK.obj`` (double-sided), ``meshes.csv``, ``meshes.json``."""
+    t0 = time.perf_counter()
+    cloud = read_plant(path)
+    meshes = mesh_plant(cloud, params, progress=progress)
+    out_dir = Path(out_dir)
+    for k, m in enumerate(meshes):
+        if m.method != "none":
+            write_obj(out_dir / f"leaf_{k:03d}.obj", m.vertices, m.triangles, two_sided=True)
+    rows = mesh_summary_rows(cloud, meshes)
+    write_csv_atomic(out_dir / "meshes.csv", rows)
+    fit = [m.surface_to_points_p95 for m in meshes if m.method != "none"]
+    summary = {
+        "plant": cloud.name, "source": str(path), "leaves": len(meshes),
+        "meshed": sum(m.method == "poisson" for m in meshes),
+        "fallback": sum(m.method == "delaunay" for m in meshes),
+        "unmeshable": sum(m.method == "none" for m in meshes),
+        "triangles_total": int(sum(m.n_triangles for m in meshes)),
+        "surface_to_points_p95_mm_median": round(float(np.median(fit)) * 1e3, 3) if fit else None,
+        "params": params.__dict__,
+        "seconds": round(time.perf_counter() - t0, 2),
+        "leaves_detail": rows,
+    }
+    write_json_atomic(out_dir / "meshes.json", summary)
+    return summary
+
+
+def demo(out_dir: Path, plant_path: Path = BUNDLED_PLANT) -> dict:
+    """The main job on the bundled plant as far as it goes today: describe, mesh, and validate
+    HPR against the rendered camera (with a Rerun recording)."""
+    from leafnbv.scenarios.validate.visibility import validate_plant
+
+    out_dir = Path(out_dir)
+    t0 = time.perf_counter()
+    summary = {"plant": info(plant_path)}
+    summary["meshes"] = {k: v for k, v in mesh(plant_path, out_dir / "meshes").items() if k != "leaves_detail"}
+    rrd = out_dir / "validation.rrd"
+    v = validate_plant(read_plant(plant_path), out_dir / "validation", rrd=rrd)
+    summary["visibility"] = {k: v[k] for k in ("mean_iou", "mean_precision", "mean_recall", "mean_iou_frustum",
+                                               "best_radius", "ms_per_view_render", "ms_per_view_hpr")}
+    summary["recording"] = f"{rrd} (open with: rerun {rrd})"
+    summary["seconds"] = round(time.perf_counter() - t0, 2)
+    write_json_atomic(out_dir / "summary.json", summary)
+    return summary

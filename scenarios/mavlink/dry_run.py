@@ -1,0 +1,194 @@
+"""``leafnbv mavlink export`` and ``leafnbv mavlink dry-run``: a planned scan as a MAVLink mission, flown.
+
+The dry-run plans the scenario's scan offline (its planner, HPR, routed
+costs), turns the routed tour into a mission, and, unless ``--connect``
+names an external SITL, starts the simulated vehicle on UDP loopback.  Then,
+as a ground station would: clear, upload, download and compare item for
+item, arm, AUTO, and follow the flight until the last item is reached,
+recording a tlog of both directions.
+"""
+
+from __future__ import annotations
+
+import socket
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+from leafnbv.flight.mavlink.faults import Faults, add_faults  # first: sets MAVLink 2 for pymavlink
+from leafnbv.flight.mavlink.frames import Home, ned_to_enu
+from leafnbv.flight.mavlink.link import GroundLink, LinkParams, Tlog, attach_tlog, open_connection
+from leafnbv.flight.mavlink.mission import CMD_NAV_WAYPOINT, build_mission, write_wpl
+from leafnbv.flight.trajectory import Waypoint
+from leafnbv.scenarios.cli.fly_route import limits_of, plan_views
+from leafnbv.scenarios.config.mission import MissionScenario, load_scenario
+from leafnbv.scenarios.mission.run import load_cloud
+from leafnbv.atomicio import write_json_atomic
+from leafnbv.sim.plant.cloud import PLANT_CLASSES, TABLE
+from pymavlink import mavutil  # noqa: E402 (after leafnbv.flight.mavlink)
+
+
+def plan_scan(s: MissionScenario, cloud):
+    """The scenario's planned closed tour as routed waypoints: (waypoints, is_view, sequence, cands, vehicle)."""
+    from leafnbv.planner.policies import PlanningProblem, plan
+    from leafnbv.planner.views import budgets
+    from leafnbv.planner.visibility import HPRVisibility
+    from leafnbv.scenarios.mission.loop import make_policy
+    from leafnbv.scenarios.mission.geometry import mission_geometry
+
+    geo = mission_geometry(s, cloud)
+    model, cands, vehicle, obstacle, rp, dist = geo.model, geo.cands, geo.vehicle, geo.obstacle, geo.routing, geo.routed
+    vis = HPRVisibility(model.points, s.planner.hpr_radius, plant_key=model.digest())
+    problem = PlanningProblem(model.points, model.leaf_index, cands, tuple(vis.visible(v) for v in cands.views),
+                              budgets(cands.radius)[s.planner.budget], dist=dist)
+    seq = list(plan(problem, make_policy(s)).sequence)
+    tour = seq + [seq[0]]
+    rp_plan = plan_views(cands, tour, obstacle, vehicle, rp)
+    points, is_view = [rp_plan.waypoints[0]], [True]
+    for leg, k in zip(rp_plan.legs, range(len(rp_plan.legs))):
+        end = leg.end
+        points.append(Waypoint(end.position, end.yaw, end.pitch))
+        is_view.append(k in rp_plan.view_leg_end)
+    is_view[-1] = False  # back at s1: no second capture
+    return points, is_view, seq, cands, vehicle, model
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def export(scenario_path, out: Path, frame: str = "global", home: Home = Home(), overrides=()) -> dict:
+    """Write the planned scan as a QGC WPL 110 mission."""
+    _, s = load_scenario(scenario_path, overrides)
+    points, is_view, seq, _, _, _ = plan_scan(s, load_cloud(s))
+    items = build_mission(points, home, frame, is_view=is_view)
+    write_wpl(items, out)
+    north, east = home.degE7_step_m()
+    return {"file": str(out), "items": len(items), "views": seq, "frame": frame,
+            "degE7_step_north_mm": round(north * 1e3, 2), "degE7_step_east_mm": round(east * 1e3, 2)}
+
+
+def _start_vehicle(s: MissionScenario, cloud, points, port: int, home: Home, faults: Faults, seed: int):
+    from leafnbv.sim.camera import NoiseModel, render
+    from leafnbv.sim.quadrotor import QuadrotorBody, preset
+    from leafnbv.sim.world import SimWorld
+    from leafnbv.flight.mavlink.vehicle import SimVehicle
+    from leafnbv.scenarios.mission.loop import intrinsics_of
+
+    ready = threading.Event()
+    box = {}
+
+    def run():
+        vehicle_params = preset(s.vehicle.preset, max_speed=s.vehicle.max_speed, max_accel=s.vehicle.max_accel,
+                                max_jerk=s.vehicle.max_jerk)
+        conn = open_connection(f"udpout:127.0.0.1:{port}", 1, 1)
+        box["faults"] = add_faults(conn, faults, np.random.default_rng([seed, 2])) if faults.any else {}
+        k = intrinsics_of(s)
+        rng = np.random.default_rng(seed)
+        noise = NoiseModel(sigma_per_m2=s.camera.sigma_per_m2) if s.camera.noise else None
+        with SimWorld() as world:
+            world.load_plant(cloud.crop_classes(PLANT_CLASSES + (TABLE,)))
+            start = points[0]
+            body = QuadrotorBody(world, vehicle_params, start.position, start.yaw)
+            body.set_gimbal(start.pitch)
+            v = SimVehicle(conn, world, body, home, limits_of(vehicle_params),
+                           camera=lambda w, b: render(w, b.camera_pose(), k, noise, rng))
+            box["vehicle"] = v
+            ready.set()
+            v.serve(wall_timeout=600.0)
+        conn.close()
+
+    th = threading.Thread(target=run, name="sim-vehicle", daemon=True)
+    th.start()
+    if not ready.wait(120):
+        raise RuntimeError("the simulated vehicle did not start within 120 s")
+    return th, box
+
+
+def dry_run(scenario_path, out: Path, connect: str | None = None, faults: Faults = Faults(), overrides=(),
+            home: Home = Home(), link: LinkParams = LinkParams(), flight_timeout: float = 300.0) -> dict:
+    """Upload, verify, arm and fly the scenario's scan over MAVLink; report what happened."""
+    t0 = time.perf_counter()
+    _, s = load_scenario(scenario_path, overrides)
+    cloud = load_cloud(s)
+    points, is_view, seq, _, _, _ = plan_scan(s, cloud)
+    items = build_mission(points, home, "global", is_view=is_view)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_wpl(items, out / "mission.waypoints")
+    th = box = None
+    if connect is None:
+        port = free_udp_port()
+        gcs = open_connection(f"udpin:127.0.0.1:{port}", 255, 190)
+        th, box = _start_vehicle(s, cloud, points, port, home, faults, s.seed)
+    else:
+        gcs = open_connection(connect, 255, 190)
+    tlog = Tlog(out / "dry_run.tlog")
+    attach_tlog(gcs, tlog)
+    gcs_faults = add_faults(gcs, faults, np.random.default_rng([s.seed, 3])) if faults.any else {}
+    g = GroundLink(gcs, 1, 1, link)
+    try:
+        hb = g.wait_heartbeat(30.0)
+        g.clear()
+        t_up = time.perf_counter()
+        g.upload(items)
+        t_up = time.perf_counter() - t_up
+        back = g.download()
+        same = len(back) == len(items) and all(a.same_as(b) for a, b in zip(items, back))
+        if not same:
+            raise RuntimeError("the mission downloaded differs from the mission uploaded")
+        g.set_mode("GUIDED")
+        g.arm(True)
+        g.set_mode("AUTO")
+        reached, captures, pos = set(), set(), []
+        end = time.monotonic() + flight_timeout
+        last, was_armed = len(items) - 1, False
+        while time.monotonic() < end and last not in reached:
+            m = gcs.recv_match(type=["MISSION_ITEM_REACHED", "CAMERA_IMAGE_CAPTURED", "LOCAL_POSITION_NED", "HEARTBEAT"],
+                               blocking=True, timeout=0.5)
+            if m is None or m.get_srcSystem() != 1:
+                continue
+            kind = m.get_type()
+            if kind == "MISSION_ITEM_REACHED":
+                reached.add(int(m.seq))
+            elif kind == "CAMERA_IMAGE_CAPTURED":
+                captures.add(int(m.image_index))  # duplicated packets count once
+            elif kind == "LOCAL_POSITION_NED":
+                pos.append((m.time_boot_ms, ned_to_enu([m.x, m.y, m.z])))
+            else:
+                armed = bool(m.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+                if was_armed and not armed:  # landed and disarmed: the last REACHED may have been lost
+                    break
+                was_armed = was_armed or armed
+    finally:
+        tlog.close()
+        if box is not None and "vehicle" in box:
+            box["vehicle"].stop()
+        if th is not None:
+            th.join(30)
+        gcs.close()
+    # telemetry in sim-time order, duplicates dropped
+    pos = np.array([p for _, p in sorted(dict(pos).items())]).reshape(-1, 3)
+    planned = float(np.linalg.norm(np.diff(np.array([p.position for p in points]), axis=0), axis=1).sum())
+    v = box["vehicle"] if box else None
+    summary = {
+        "connect": connect or "simulated vehicle on UDP loopback (lockstep)", "autopilot": int(hb.autopilot),
+        "views": seq, "mission_items": len(items), "uploaded_equals_downloaded": same,
+        "items_reached_reported": len(reached), "items_reached": len(v.reached) if v else len(reached),
+        "captures_reported": len(captures),
+        "captures_made": len(v.captures) if v else None, "vehicle_status": v.status if v else None,
+        "planned_path_m": planned, "flown_path_vehicle_m": v.flown if v else None,
+        "flown_path_telemetry_m": float(np.linalg.norm(np.diff(pos, axis=0), axis=1).sum()) if len(pos) > 1 else 0.0,
+        "telemetry_samples": int(len(pos)), "upload_seconds": t_up,
+        "sim_seconds": v.sim_t if v else None, "wall_seconds": time.perf_counter() - t0,
+        "faults": {"loss": faults.loss, "duplicate": faults.duplicate, "reorder": faults.reorder, "garbage": faults.garbage,
+                   "ground": gcs_faults, "vehicle": box.get("faults", {}) if box else {}},
+        "tlog": str(out / "dry_run.tlog"), "mission_file": str(out / "mission.waypoints"),
+        "waypoint_items": sum(1 for it in items if it.command == CMD_NAV_WAYPOINT),
+    }
+    write_json_atomic(out / "dry_run.json", summary)
+    return summary

@@ -1,0 +1,249 @@
+"""Sweep descriptions: a base scenario plus axes, expanded into independent run specs.
+
+A sweep file is TOML::
+
+    kind = "sweep"
+    base = "paper_offline.toml"      # any scenario (offline, mission, closed_loop_grid); relative to this file
+    [set]                            # optional: values changed for every run
+    "planner.oracle_time_limit" = 10.0
+    [axes]                           # optional: the sweep is the product of these lists
+    "plants.seed" = [0, 1, 2]
+    "visibility.radius" = [5.0, 50.0]
+
+An offline base expands into one run per (axes combination, plant, budget,
+method); a mission base into one run per axes combination; a closed-loop
+grid base into one mission per (axes combination, cultivar, stage, budget,
+method).  Each run's id is a hash of its full, validated configuration:
+the same run described twice (or by two sweep files) gets the same id, and
+any change to what would be computed gets a new one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import itertools
+import json
+import os
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+from leafnbv.scenarios.config.offline import BUDGET_NAMES, ConfigError, apply_overrides, parse_offline
+from leafnbv.scenarios.config.mission import _read, parse_grid, parse_mission
+from leafnbv.sim.plant.stages import stage_name
+
+SWEEP_KEYS = ("kind", "base", "set", "axes")
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One independent run of a sweep."""
+    id: str
+    """16 hex digits of the SHA-256 of ``config`` as canonical JSON."""
+    kind: str
+    """"offline" (one plant x budget x method on the paper's planner) or "mission" (one closed-loop flight)."""
+    axes: dict
+    """What distinguishes this run inside its sweep: the explicit axes' values, plus plant/budget/method."""
+    config: dict
+    """Everything the run computes from (plain JSON values); ``execute_run`` needs nothing else."""
+    group: str = ""
+    """Runs with the same group share expensive preparation (an offline plant's model and visibility, a
+    mission plant's leaf meshes); executors keep a batch of a group on one worker.  Empty: a group of its own."""
+
+
+@dataclass(frozen=True)
+class Sweep:
+    path: Path
+    base_kind: str
+    """Kind of the base scenario: "offline", "mission" or "closed_loop_grid"."""
+    axis_names: tuple[str, ...]
+    """The explicit axes, in file order (reports are split by their values)."""
+    runs: tuple[RunSpec, ...]
+    duplicates: int
+    """Axes combinations that described a run already in ``runs`` (merged)."""
+
+
+def config_id(config: dict) -> str:
+    """16 hex digits of the SHA-256 of ``config`` as canonical JSON, with plant files named by their content."""
+    text = json.dumps(_identity(config), sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+@lru_cache(maxsize=4096)
+def _file_digest(path: str, size: int, mtime_ns: int) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def file_digest(path) -> str:
+    """SHA-256 of a file's bytes (cached while its size and mtime stay the same)."""
+    st = os.stat(path)
+    return _file_digest(str(path), st.st_size, st.st_mtime_ns)
+
+
+def _identity(config: dict) -> dict:
+    """What a run's id is computed from: its config, with a plant file's path replaced by the file's
+    content (the same plant under another path is the same run; an edited file is a new one) and the
+    generator settings a file plant does not use left out."""
+    c = json.loads(json.dumps(config))
+    if "plant" in c and "file" in c["plant"]:  # offline
+        c["plant"] = {"name": c["plant"]["name"], "sha256": file_digest(c["plant"]["file"])}
+        c.get("scenario", c)["plants"].pop("seed", None)  # a run's config, or a prepared plant's key
+    plant = c.get("scenario", {}).get("plant")
+    if plant and plant.get("file"):  # mission
+        c["scenario"]["plant"] = {"sha256": file_digest(plant["file"]), "voxel": plant["voxel"]}
+    return c
+
+
+def resolve_plant_file(file: str) -> str:
+    """An absolute path for a plant file given in a scenario: as given (from the working directory),
+    else from the repository root, as ``leafnbv run`` reads it."""
+    from leafnbv.scenarios.mission.run import REPO
+
+    p = Path(file)
+    for cand in ([p] if p.is_absolute() else [Path.cwd() / p, REPO / p]):
+        if cand.is_file():
+            return str(cand.resolve())
+    raise ConfigError(f"plant file {file!r} not found (relative paths are tried from the working directory "
+                      f"and from {REPO})")
+
+
+def _flatten(table: dict, where: str, prefix: str = "") -> dict:
+    """``{"plants": {"seed": 3}}`` (an unquoted dotted key) as ``{"plants.seed": 3}``."""
+    out = {}
+    for k, v in table.items():
+        if isinstance(v, dict):
+            if prefix:
+                raise ConfigError(f"{where}: '{prefix}{k}' is nested too deep (use \"section.key\")")
+            out.update(_flatten(v, where, f"{k}."))
+        else:
+            out[prefix + k] = v
+    return out
+
+
+def _plain(obj):
+    """Dataclass -> JSON-shaped dict (tuples become lists)."""
+    return json.loads(json.dumps(dataclasses.asdict(obj)))
+
+
+def _set_key(data: dict, key: str, value, where: str) -> dict:
+    out = {k: dict(v) if isinstance(v, dict) else v for k, v in data.items()}
+    if "." not in key:
+        out[key] = value
+        return out
+    section, name = key.split(".", 1)
+    if section in out and not isinstance(out[section], dict):
+        raise ConfigError(f"{where}: '{key}': [{section}] is not a table")
+    out.setdefault(section, {})[name] = value
+    return out
+
+
+def _offline_runs(data: dict, src: str, axes: dict) -> list[RunSpec]:
+    from leafnbv.scenarios.offline.runner import plant_specs
+
+    s = parse_offline(data, src)
+    out = []
+    for spec in plant_specs(s):
+        if "file" in spec:
+            spec = {**spec, "file": str(Path(spec["file"]).resolve())}  # workers may start elsewhere
+        for b in (b for b in BUDGET_NAMES if b in s.planner.budgets):
+            for m in s.planner.methods:
+                narrowed = dataclasses.replace(s, planner=dataclasses.replace(s.planner, budgets=(b,), methods=(m,)),
+                                               run=dataclasses.replace(s.run, workers=1))
+                scenario = _plain(narrowed)
+                # the plant is the spec below; the plant list the base scenario held is not part of this run
+                for k in ("cultivars", "stages", "plants_dir"):
+                    scenario["plants"].pop(k)
+                config = {"kind": "offline", "plant": spec, "budget": b, "method": m, "scenario": scenario}
+                out.append(RunSpec(config_id(config), "offline", {**axes, "plant": spec["name"], "budget": b,
+                                                                  "method": m}, config, config_id(prepare_key(config))))
+    return out
+
+
+def prepare_key(config: dict) -> dict:
+    """What an offline run's prepared plant depends on: the plant, its model, the candidates, the visibility."""
+    sc = config["scenario"]
+    return {"plant": config["plant"], **{k: sc[k] for k in ("plants", "views", "visibility")}}
+
+
+def _mission_run(data: dict, src: str, axes: dict) -> RunSpec:
+    s = parse_mission(data, src)
+    if s.plant.file:
+        s = dataclasses.replace(s, plant=dataclasses.replace(s.plant, file=resolve_plant_file(s.plant.file)))
+    config = {"kind": "mission", "scenario": _plain(s)}
+    name = Path(s.plant.file).stem if s.plant.file else stage_name(s.plant.cultivar, s.plant.stage)
+    # missions of one plant share its leaf meshes (cached on disk): keep them on one worker
+    group = config_id({"scenario": {"plant": config["scenario"]["plant"]}})
+    return RunSpec(config_id(config), "mission", {**axes, "plant": name, "budget": s.planner.budget,
+                                                  "method": s.planner.method}, config, group)
+
+
+def _grid_runs(data: dict, src: str, axes: dict) -> list[RunSpec]:
+    data = dict(data)
+    grid = parse_grid(data.pop("grid", {}), src)
+    out = []
+    for c, k, b, m in itertools.product(grid.cultivars, grid.stages, grid.budgets, grid.methods):
+        d = _set_key(data, "plant.file", "", src)
+        for key, v in (("plant.cultivar", c), ("plant.stage", k), ("planner.budget", b), ("planner.method", m)):
+            d = _set_key(d, key, v, src)
+        out.append(_mission_run(d, src, axes))
+    return out
+
+
+def load_sweep(path, overrides=()) -> Sweep:
+    """Read a sweep file (or a plain scenario, which is a sweep without axes) and expand it into runs."""
+    p = Path(path)
+    data = _read(p)
+    if data.get("kind") == "sweep":
+        unknown = sorted(set(data) - set(SWEEP_KEYS))
+        if unknown:
+            raise ConfigError(f"{p}: unknown key '{unknown[0]}' in a sweep (known: {', '.join(SWEEP_KEYS)})")
+        if not isinstance(data.get("base"), str) or not data["base"]:
+            raise ConfigError(f"{p}: a sweep needs base = \"scenario.toml\" (relative to the sweep file)")
+        base_path = (p.parent / data["base"]).resolve()
+        base = _read(base_path)
+        if base.get("kind") == "sweep":
+            raise ConfigError(f"{p}: base {data['base']!r} is itself a sweep")
+        sets, axes = data.get("set", {}), data.get("axes", {})
+        for name, t in (("set", sets), ("axes", axes)):
+            if not isinstance(t, dict):
+                raise ConfigError(f"{p}: [{name}] must be a table of \"section.key\" = value")
+        sets, axes = _flatten(sets, f"{p} [set]"), _flatten(axes, f"{p} [axes]")
+        src = f"{p} (base {base_path.name})"
+    else:
+        base, sets, axes, src = data, {}, {}, str(p)
+    base = dict(base)
+    kind = base.pop("kind", "offline")
+    if kind not in ("offline", "mission", "closed_loop_grid"):
+        raise ConfigError(f"{src}: kind {kind!r} cannot be swept (use offline, mission or closed_loop_grid)")
+    for key, value in sets.items():
+        base = _set_key(base, key, value, f"{p} [set]")
+    base = apply_overrides(base, list(overrides))
+    for key, values in axes.items():
+        if not isinstance(values, list) or not values:
+            raise ConfigError(f"{p} [axes]: '{key}' must be a non-empty list of values, got {values!r}")
+    names = tuple(axes)
+    runs, seen, dup = [], set(), 0
+    for combo in itertools.product(*(axes[n] for n in names)):
+        d = base
+        for key, value in zip(names, combo):
+            d = _set_key(d, key, value, f"{p} [axes]")
+        where = src + (" with " + ", ".join(f"{k}={v!r}" for k, v in zip(names, combo)) if names else "")
+        ax = dict(zip(names, combo))
+        if kind == "offline":
+            new = _offline_runs(d, where, ax)
+        elif kind == "mission":
+            new = [_mission_run(d, where, ax)]
+        else:
+            new = _grid_runs(d, where, ax)
+        for r in new:
+            if r.id in seen:
+                dup += 1
+                continue
+            seen.add(r.id)
+            runs.append(r)
+    return Sweep(p, kind, names, tuple(runs), dup)

@@ -1,0 +1,1 @@
+"""Looking at runs: Rerun recordings (missions, flights, the visibility validation) and mission figures."""

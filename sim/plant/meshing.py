@@ -1,0 +1,314 @@
+"""Per-leaf surface meshes: Poisson reconstruction that hugs the leaf, with fallbacks.
+
+Poisson closes an open leaf sheet into a bubble (FACTS.md), so two settings
+live here:
+
+* the **render** mesh, which the depth camera sees: Poisson, a density
+  filter, then every vertex farther than ``trim_distance`` from the leaf's
+  points removed, leaving a sheet on the points; written double-sided
+  because TinyRenderer culls back faces;
+* the **paper** mesh for surface metrics: Poisson depth 9 with the paper's 5 %
+  density-quantile filter and nothing else (``MeshParams.paper()``).
+
+A leaf too small or degenerate for Poisson falls back to a Delaunay sheet on
+its best-fit plane; with fewer than three non-collinear points it is reported
+unmeshable (``method == "none"``), never a crash.  Results are cached on disk
+as OBJ keyed by a hash of the points and parameters.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial import Delaunay, cKDTree
+
+from leafnbv.atomicio import atomic_path
+from leafnbv.sim.plant.organs import sample_triangles, triangle_areas
+
+
+@dataclass(frozen=True)
+class MeshParams:
+    """How one leaf is meshed."""
+
+    depth: int = 9
+    """Poisson octree depth."""
+    density_quantile: float = 0.05
+    """Remove vertices whose Poisson density is below this quantile (the paper's 5 %)."""
+    trim_distance: float | None = 0.002
+    """Remove vertices farther than this from every leaf point, metres; None keeps the bubble.
+    Never less than ``trim_spacing_factor`` x the leaf's median point spacing, so sparse
+    (downsampled) leaves keep their sheet."""
+    trim_spacing_factor: float = 2.0
+    normal_neighbours: int = 24
+    """Neighbours used to estimate normals."""
+    min_points: int = 30
+    """Fewer points than this go straight to the Delaunay fallback."""
+    fallback_edge_factor: float = 4.0
+    """Delaunay fallback drops triangles with an edge longer than this x the median point spacing."""
+    max_triangles: int | None = 4000
+    """Quadric decimation down to this many triangles (keeps rendering fast); None keeps all."""
+
+    @staticmethod
+    def paper() -> "MeshParams":
+        """The paper's surface-metric setting: depth 9, 5 % density filter, no trimming."""
+        return MeshParams(depth=9, density_quantile=0.05, trim_distance=None, max_triangles=None)
+
+
+@dataclass(frozen=True, eq=False)
+class LeafMesh:
+    """A triangle mesh of one leaf and how well it fits the leaf's points.
+
+    Attributes:
+        vertices: (V, 3) float64 metres, world frame.
+        triangles: (T, 3) int64 vertex indices, single-sided.
+        method: "poisson", "delaunay" (fallback) or "none" (unmeshable; V = T = 0).
+        n_points: leaf points it was built from.
+        surface_to_points_p95: 95th percentile of the distance from points
+            sampled on the surface to the nearest leaf point, metres (NaN if none).
+        points_to_surface_p95: 95th percentile of the distance from the leaf
+            points to the surface, metres (NaN if none).
+        note: why a fallback was taken, if it was.
+    """
+
+    vertices: np.ndarray
+    triangles: np.ndarray
+    method: str
+    n_points: int
+    surface_to_points_p95: float
+    points_to_surface_p95: float
+    note: str = ""
+
+    @property
+    def n_triangles(self) -> int:
+        return len(self.triangles)
+
+    @property
+    def area(self) -> float:
+        """One-sided area, m^2."""
+        return float(triangle_areas(self.vertices, self.triangles).sum()) if len(self.triangles) else 0.0
+
+
+def double_sided(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """(2T, 3) int64: every triangle followed by the same triangle with reversed winding."""
+    tri = np.asarray(triangles, dtype=np.int64)
+    return np.concatenate([tri, tri[:, ::-1]])
+
+
+def _o3d():
+    try:
+        import open3d as o3d
+    except ImportError as exc:  # most often the system library libusb-1.0 is missing
+        raise RuntimeError(f"open3d cannot be imported ({exc}); on Debian/Ubuntu: apt-get install libusb-1.0-0") from exc
+    o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
+    return o3d
+
+
+def _plane_normal(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Centroid (3,), in-plane axes (2, 3) and normal (3,) of the best-fit plane; normal has z >= 0."""
+    c = points.mean(axis=0)
+    _, _, vt = np.linalg.svd(points - c, full_matrices=False)
+    n = vt[2] if vt[2][2] >= 0 else -vt[2]
+    return c, vt[:2], n
+
+
+def _delaunay_sheet(points: np.ndarray, edge_factor: float) -> tuple[np.ndarray, np.ndarray, str]:
+    """A sheet on the best-fit plane; ``(vertices, triangles, note)``, empty if degenerate."""
+    empty = (np.zeros((0, 3)), np.zeros((0, 3), np.int64))
+    if len(points) < 3:
+        return (*empty, f"{len(points)} point(s): cannot make a surface")
+    c, axes, _ = _plane_normal(points)
+    uv = (points - c) @ axes.T
+    if np.linalg.matrix_rank(uv - uv.mean(0), tol=1e-9) < 2:
+        return (*empty, "points are collinear: cannot make a surface")
+    try:
+        tri = Delaunay(uv).simplices.astype(np.int64)
+    except Exception as exc:  # Qhull errors on degenerate input
+        return (*empty, f"Delaunay failed: {exc}")
+    spacing = np.median(cKDTree(points).query(points, k=2)[0][:, 1]) if len(points) > 3 else np.inf
+    p = points[tri]
+    edges = np.stack([np.linalg.norm(p[:, a] - p[:, b], axis=1) for a, b in ((0, 1), (1, 2), (2, 0))], 1)
+    keep = edges.max(axis=1) <= edge_factor * max(spacing, 1e-9)
+    if not keep.any():
+        keep[:] = True  # very sparse leaf: keep the whole hull rather than nothing
+    return points, tri[keep], ""
+
+
+def _poisson(points: np.ndarray, params: MeshParams) -> tuple[np.ndarray, np.ndarray]:
+    o3d = _o3d()
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.array(points)))
+    pcd.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(params.normal_neighbours))
+    _, _, n = _plane_normal(points)
+    pcd.orient_normals_to_align_with_direction(n)
+    mesh, dens = o3d.geometry.TriangleMesh.create_from_point_cloud_poisson(pcd, depth=params.depth, n_threads=1)
+    dens = np.asarray(dens)
+    if params.density_quantile > 0 and len(dens):
+        mesh.remove_vertices_by_mask(dens < np.quantile(dens, params.density_quantile))
+    v = np.asarray(mesh.vertices)
+    if params.trim_distance is not None and len(v):
+        tree = cKDTree(points)
+        spacing = float(np.median(tree.query(points, k=2)[0][:, 1]))
+        far = tree.query(v, k=1)[0] > max(params.trim_distance, params.trim_spacing_factor * spacing)
+        mesh.remove_vertices_by_mask(far)
+    mesh.remove_unreferenced_vertices()
+    if params.max_triangles is not None and len(mesh.triangles) > params.max_triangles:
+        mesh = mesh.simplify_quadric_decimation(params.max_triangles)
+        mesh.remove_unreferenced_vertices()
+    return np.asarray(mesh.vertices).copy(), np.asarray(mesh.triangles).astype(np.int64)
+
+
+def surface_samples(vertices: np.ndarray, triangles: np.ndarray, n: int, seed: int = 0) -> np.ndarray:
+    """(n, 3) points spread uniformly by area on a triangle mesh (seeded)."""
+    return sample_triangles(vertices, triangles, n, np.random.default_rng(seed))[0]
+
+
+def points_to_mesh_distance(points: np.ndarray, vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """(N,) float64 metres: unsigned distance from each point to the nearest triangle."""
+    o3d = _o3d()
+    scene = o3d.t.geometry.RaycastingScene()
+    m = o3d.t.geometry.TriangleMesh()
+    m.vertex.positions = o3d.core.Tensor(vertices.astype(np.float32))
+    m.triangle.indices = o3d.core.Tensor(triangles.astype(np.int32))
+    scene.add_triangles(m)
+    return scene.compute_distance(o3d.core.Tensor(points.astype(np.float32))).numpy().astype(np.float64)
+
+
+def _fit_stats(points: np.ndarray, v: np.ndarray, f: np.ndarray) -> tuple[float, float]:
+    if len(f) == 0:
+        return float("nan"), float("nan")
+    samples = surface_samples(v, f, min(20000, max(1000, 4 * len(points))))
+    s2p = float(np.percentile(cKDTree(points).query(samples, k=1)[0], 95))
+    p2s = float(np.percentile(points_to_mesh_distance(points, v, f), 95))
+    return s2p, p2s
+
+
+def mesh_leaf(points: np.ndarray, params: MeshParams = MeshParams()) -> LeafMesh:
+    """Mesh one leaf's (N, 3) metre points; never raises on small or degenerate input."""
+    points = np.asarray(points, dtype=np.float64)
+    note = ""
+    v = f = None
+    method = "poisson"
+    if len(points) >= params.min_points:
+        try:
+            v, f = _poisson(points, params)
+            if len(f) == 0:
+                note = "Poisson gave no surface near the points"
+        except Exception as exc:  # Open3D raises RuntimeError on degenerate input
+            note = f"Poisson failed: {exc}"
+    else:
+        note = f"only {len(points)} points (< {params.min_points})"
+    if f is None or len(f) == 0:
+        v, f, why = _delaunay_sheet(points, params.fallback_edge_factor)
+        method = "delaunay" if len(f) else "none"
+        note = "; ".join(x for x in (note, why) if x)
+    s2p, p2s = _fit_stats(points, v, f)
+    return LeafMesh(v, f, method, len(points), s2p, p2s, note)
+
+
+# --------------------------------------------------------------------- cache
+def default_cache_dir() -> Path:
+    """``$LEAFNBV_CACHE`` or ``~/.cache/leafnbv``."""
+    return Path(os.environ.get("LEAFNBV_CACHE", Path.home() / ".cache" / "leafnbv"))
+
+
+def _key(points: np.ndarray, params: MeshParams) -> str:
+    h = hashlib.sha1(np.ascontiguousarray(points, dtype=np.float64).tobytes())
+    h.update(repr(sorted(asdict(params).items())).encode())
+    h.update(b"meshing-v1")
+    return h.hexdigest()
+
+
+def _read_cached(path: Path) -> LeafMesh | None:
+    import json
+
+    meta = path.with_suffix(".json")
+    if not (path.exists() and meta.exists()):
+        return None
+    try:
+        info = json.loads(meta.read_text())
+        v, f = read_obj(path)
+        return LeafMesh(v, f, info["method"], info["n_points"], info["s2p"], info["p2s"], info.get("note", ""))
+    except (ValueError, KeyError, OSError):
+        return None  # a damaged cache entry is rebuilt
+
+
+def mesh_leaf_cached(points: np.ndarray, params: MeshParams = MeshParams(), cache_dir: Path | None = None) -> LeafMesh:
+    """:func:`mesh_leaf` with an on-disk OBJ cache (``cache_dir`` None = default)."""
+    from leafnbv.atomicio import write_json_atomic
+
+    cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    path = cache / "meshes" / f"{_key(points, params)}.obj"
+    hit = _read_cached(path)
+    if hit is not None:
+        return hit
+    mesh = mesh_leaf(points, params)
+    write_obj(path, mesh.vertices, mesh.triangles)
+    write_json_atomic(path.with_suffix(".json"), {
+        "method": mesh.method, "n_points": mesh.n_points, "s2p": mesh.surface_to_points_p95,
+        "p2s": mesh.points_to_surface_p95, "note": mesh.note,
+    })
+    return mesh
+
+
+def mesh_plant(cloud, params: MeshParams = MeshParams(), cache_dir: Path | None = None, progress: bool = False) -> list[LeafMesh]:
+    """One :class:`LeafMesh` per leaf of a :class:`~sim.plant.PlantCloud`, in dense leaf order."""
+    slices = cloud.leaf_slices()
+    it = enumerate(slices)
+    if progress:
+        from tqdm import tqdm
+
+        it = tqdm(it, total=len(slices), desc=f"meshing {cloud.name}", unit="leaf")
+    return [mesh_leaf_cached(cloud.points[idx], params, cache_dir) for _, idx in it]
+
+
+# ----------------------------------------------------------------------- OBJ
+def write_obj(path, vertices: np.ndarray, triangles: np.ndarray, two_sided: bool = False) -> Path:
+    """Write a Wavefront OBJ (metres) atomically; ``two_sided`` appends reversed triangles."""
+    path = Path(path)
+    tri = double_sided(vertices, triangles) if two_sided else np.asarray(triangles, np.int64)
+    with atomic_path(path) as tmp:
+        with open(tmp, "w", encoding="ascii") as fh:
+            fh.write("# leafnbv leaf mesh, metres\n")
+            if len(vertices):
+                np.savetxt(fh, vertices, fmt="v %.7f %.7f %.7f")
+            if len(tri):
+                np.savetxt(fh, tri + 1, fmt="f %d %d %d")
+    return path
+
+
+def read_obj(path) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (V, 3) and triangles (T, 3) of a triangle-only OBJ file."""
+    verts, faces = [], []
+    with open(path, encoding="ascii") as fh:
+        for line in fh:
+            if line.startswith("v "):
+                verts.append([float(x) for x in line.split()[1:4]])
+            elif line.startswith("f "):
+                faces.append([int(x.split("/")[0]) - 1 for x in line.split()[1:4]])
+    return np.array(verts, np.float64).reshape(-1, 3), np.array(faces, np.int64).reshape(-1, 3)
+
+
+def blob_mesh(points: np.ndarray, voxel: float = 0.003, radius: float = 0.0018) -> tuple[np.ndarray, np.ndarray]:
+    """A closed stand-in surface for a thin or small organ: an octahedron at each occupied voxel.
+
+    Poisson is slow and unreliable on 3 mm stems; for rendering and collision
+    an organ only has to occupy the right space.  Returns vertices (6 V, 3)
+    float64 metres and triangles (8 V, 3) int64 (outward winding), V the
+    number of occupied ``voxel``-sized cells, each octahedron of ``radius``
+    metres at its cell's point centroid.
+    """
+    pts = np.asarray(points, np.float64)
+    if len(pts) == 0:
+        return np.zeros((0, 3)), np.zeros((0, 3), np.int64)
+    _, inv = np.unique(np.floor(pts / voxel).astype(np.int64), axis=0, return_inverse=True)
+    inv = inv.reshape(-1)
+    cnt = np.bincount(inv).astype(np.float64)
+    centres = np.stack([np.bincount(inv, pts[:, j]) for j in range(3)], 1) / cnt[:, None]
+    axes = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], np.float64) * radius
+    faces = np.array([[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]], np.int64)
+    verts = (centres[:, None, :] + axes[None]).reshape(-1, 3)
+    tris = (faces[None] + 6 * np.arange(len(centres))[:, None, None]).reshape(-1, 3)
+    return verts, tris
