@@ -11,10 +11,10 @@ import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests" / "flight"))
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests" / "flight" / "mavlink"))
 from leafnbv.flight.mavlink.faults import Faults  # noqa: E402
 from leafnbv.scenarios.mavlink.dry_run import dry_run  # noqa: E402
-from test_mavlink import Link, sixty_items  # noqa: E402
+from test_mavlink_link import Link, sixty_items  # noqa: E402
 
 
 def main() -> None:
@@ -32,7 +32,7 @@ def main() -> None:
         print(f"upload of {len(items)} items, {100 * loss:.0f} % loss each way (timeout 0.2 s): "
               f"{min(times):.2f} / {sum(times) / len(times):.2f} / {max(times):.2f} s (min / mean / max of 3)")
     with tempfile.TemporaryDirectory() as d:
-        s = dry_run("scenarios/demo.toml", Path(d))
+        s = dry_run("demo", Path(d))
     print(f"dry-run of demo.toml ({s['mission_items']} items, {len(s['views'])} views): {s['sim_seconds']:.1f} s simulated "
           f"in {s['wall_seconds']:.1f} s wall (incl. planning and world setup) = {s['sim_seconds'] / s['wall_seconds']:.1f}x")
 

@@ -19,7 +19,7 @@ def main() -> None:
         os.environ["LEAFNBV_CACHE"] = cache
         for label in ("cold cache", "warm cache"):
             t = time.perf_counter()
-            s = run_scenario("scenarios/demo.toml", out=out, progress=False)
+            s = run_scenario("demo", out=out, progress=False)
             wall = time.perf_counter() - t
             tm = s["timings_s"]
             parts = ", ".join(f"{k} {v:.1f} s" for k, v in tm.items())

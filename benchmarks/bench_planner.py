@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -61,16 +62,19 @@ def main() -> None:
         _, info = solve_oracle(p, time_limit=60)
         print(f"oracle {bn}: {info.seconds:.1f} s, {info.status}, gap {info.mip_gap:.4f}, {info.n_groups} groups")
     if a.grid:
-        from leafnbv.scenarios.config.offline import load_offline
-        from leafnbv.scenarios.offline.runner import run_offline
+        from leafnbv import SCENARIOS_DIR
+        from leafnbv.scenarios.sweep.driver import finished_records, run_grid
+        from leafnbv.scenarios.sweep.spec import load_sweep
 
-        s = load_offline("scenarios/paper.toml", ['planner.methods=["attention", "cig", "rh-cig"]'])
+        paper = SCENARIOS_DIR / "paper_offline.toml"
+        ov = ['planner.methods=["attention", "cig", "rh-cig"]']
         with tempfile.TemporaryDirectory() as d:
             import os
 
             os.environ["LEAFNBV_CACHE"] = d  # cold visibility cache: the honest figure
             t = time.perf_counter()
-            rows = run_offline(s, d, progress=False)
+            run_grid(paper, Path(d) / "grid", ov, progress=False)
+            rows = [r["result"] for r in finished_records(load_sweep(paper, ov), Path(d) / "grid")]
             print(f"grid: {len(rows)} runs (28 plants x 3 budgets x 3 methods) in {time.perf_counter() - t:.0f} s, "
                   f"mean {np.mean([r['model_points'] for r in rows]):,.0f} points a plant")
 

@@ -15,7 +15,6 @@ import tempfile
 import time
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parent.parent
 
 
 def main() -> None:
@@ -26,7 +25,9 @@ def main() -> None:
     methods = '["attention", "cig", "rh-cig", "oracle"]' if a.oracle else '["attention", "cig", "rh-cig"]'
     tmp = Path(tempfile.mkdtemp(prefix="bench_sweep_"))
     spec = tmp / "grid.toml"
-    spec.write_text(f'kind = "sweep"\nbase = "{REPO / "scenarios" / "paper_offline.toml"}"\n[set]\n'
+    from leafnbv import SCENARIOS_DIR
+
+    spec.write_text(f'kind = "sweep"\nbase = "{SCENARIOS_DIR / "paper_offline.toml"}"\n[set]\n'
                     f'"plants.stages" = {a.stages}\n"planner.methods" = {methods}\n')
 
     from leafnbv.scenarios.sweep.executors import make_executor

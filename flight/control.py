@@ -52,16 +52,6 @@ class Controller(Protocol):
     def command(self, state, reference: Reference) -> np.ndarray: ...
 
 
-def quat_to_rot(q) -> np.ndarray:
-    """(3, 3) body-to-world rotation of a quaternion [x, y, z, w]."""
-    x, y, z, w = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
-
-
 @dataclass(frozen=True)
 class GeometricController:
     """Implements :class:`Controller` for a :class:`~sim.quadrotor.QuadParams` vehicle."""

@@ -11,13 +11,26 @@ and stops with a status: ``OK``, ``COLLISION`` (and what was hit),
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from enum import Enum
 
 import numpy as np
 
-from leafnbv.flight.control import Controller, Reference, quat_to_rot
+from leafnbv.flight.control import Controller, Reference
 from leafnbv.flight.trajectory import Leg
 
-OK, COLLISION, DIVERGED, TIMEOUT = "OK", "COLLISION", "DIVERGED", "TIMEOUT"
+class FlightStatus(str, Enum):
+    """How flying a list of legs ended."""
+
+    OK = "OK"
+    COLLISION = "COLLISION"
+    DIVERGED = "DIVERGED"
+    TIMEOUT = "TIMEOUT"
+
+    def __str__(self) -> str:
+        return self.value
+
+
+OK, COLLISION, DIVERGED, TIMEOUT = FlightStatus.OK, FlightStatus.COLLISION, FlightStatus.DIVERGED, FlightStatus.TIMEOUT
 
 
 @dataclass(frozen=True)
@@ -55,7 +68,7 @@ class FlightLog:
     rad/s, ``reference`` (K, 3), ``tracking_error`` (K,) m, ``leg`` (K,) int.
     """
 
-    status: str
+    status: FlightStatus
     hit: str
     t: np.ndarray
     position: np.ndarray
@@ -107,7 +120,7 @@ def fly(world, vehicle, legs: list[Leg], controller: Controller, params: FlyPara
         while True:
             p_ref, v_ref, a_ref, yaw, yaw_rate, pitch = leg.at(t_leg)
             s = vehicle.state()
-            rot = quat_to_rot(s.quat_xyzw)
+            rot = s.rotation
             err = float(np.linalg.norm(s.position - p_ref))
             speed = float(np.linalg.norm(s.velocity))
             for key, val in zip(rows, (t, s.position, s.velocity, s.quat_xyzw, s.rotor_speeds, p_ref, err, li)):

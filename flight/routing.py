@@ -19,8 +19,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from leafnbv.errors import LeafnbvError
 
-class RoutingError(RuntimeError):
+
+class RoutingError(LeafnbvError, RuntimeError):
     """No clear route was found between two points."""
 
 

@@ -15,10 +15,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from leafnbv.errors import LeafnbvError
+
 _EPS_SHARE = 1e-6  # an axis that does not move still gets a tiny positive limit (Ruckig rejects 0)
 
 
-class TrajectoryError(RuntimeError):
+class TrajectoryError(LeafnbvError, RuntimeError):
     """Ruckig could not plan a leg; says which."""
 
 

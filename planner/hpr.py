@@ -11,11 +11,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from leafnbv.errors import LeafnbvError
+
 #: The paper's HPR radius, metres (Sec. VI).
 PAPER_RADIUS = 50.0
 
 
-class VisibilityError(RuntimeError):
+class VisibilityError(LeafnbvError, RuntimeError):
     """Visibility could not be computed for a view; says which and why."""
 
 

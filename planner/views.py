@@ -9,8 +9,14 @@ rotating camera-frame vectors into the world frame.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal, get_args
 
 import numpy as np
+from scipy.spatial.transform import Rotation
+
+BudgetName = Literal["B1", "B2", "B3"]
+"""The paper's travel budgets (:func:`budgets`)."""
+BUDGET_NAMES: tuple[str, ...] = get_args(BudgetName)
 
 
 @dataclass(frozen=True, eq=False)
@@ -46,6 +52,10 @@ class View:
         return t
 
 
+MAX_VIEWS = 200
+"""Candidates at the most: the receding horizon scores up to M^w sequences a step (M = 200, w = 3: 8 M)."""
+
+
 @dataclass(frozen=True)
 class CylinderParams:
     """The candidate set; defaults are the paper's (Sec. VI)."""
@@ -60,7 +70,7 @@ class CylinderParams:
     """Cylinder radius = this x the larger XY extent of the plant's box."""
     standoff: float = 0.0
     """Extra radius added, metres."""
-    look_at: str = "centre"
+    look_at: Literal["centre", "horizontal"] = "centre"
     """"centre": every camera faces the box centre; "horizontal": cameras look level at the axis."""
     start: tuple[int, int] = (0, 0)
     """(column, row) of the start view s1.  Default: the first column's lowest row,
@@ -69,13 +79,21 @@ class CylinderParams:
     def __post_init__(self):
         if self.n_columns < 1 or self.n_rows < 1:
             raise ValueError(f"n_columns and n_rows must be >= 1, got {self.n_columns} x {self.n_rows}")
-        if self.radius_factor <= 0:
-            raise ValueError(f"radius_factor must be > 0, got {self.radius_factor}")
+        if self.n_columns * self.n_rows > MAX_VIEWS:
+            raise ValueError(f"n_columns x n_rows = {self.n_columns * self.n_rows} candidate views; at most {MAX_VIEWS} "
+                             "(the receding horizon scores up to M^w sequences at every step)")
+        lo, hi = self.arc_deg
+        if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= hi - lo <= 360):
+            raise ValueError(f"arc_deg must be [start, end] degrees with 0 <= end - start <= 360, got {list(self.arc_deg)}")
+        if not 0 < self.radius_factor <= 10:
+            raise ValueError(f"radius_factor must be in (0, 10] (times the plant's XY extent), got {self.radius_factor}")
+        if not 0 <= self.standoff <= 10:
+            raise ValueError(f"standoff must be in [0, 10] metres, got {self.standoff}")
         if self.look_at not in ("centre", "horizontal"):
             raise ValueError(f"look_at must be 'centre' or 'horizontal', got {self.look_at!r}")
         c, r = self.start
         if not (0 <= c < self.n_columns and 0 <= r < self.n_rows):
-            raise ValueError(f"start {self.start} outside the {self.n_columns} x {self.n_rows} grid")
+            raise ValueError(f"start {list(self.start)} outside the {self.n_columns} x {self.n_rows} grid of (column, row)")
 
 
 @dataclass(frozen=True, eq=False)
@@ -101,32 +119,13 @@ class CandidateSet:
 
 
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    """(3, 3) rotation of a unit quaternion [x, y, z, w]."""
-    x, y, z, w = np.asarray(q, dtype=np.float64) / np.linalg.norm(q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
+    """(3, 3) rotation of a unit quaternion [x, y, z, w] (scipy's scalar-last order, as pybullet's)."""
+    return Rotation.from_quat(np.asarray(q, dtype=np.float64)).as_matrix()
 
 
 def matrix_to_quat(r: np.ndarray) -> np.ndarray:
     """(4,) unit quaternion [x, y, z, w] with w >= 0 of a (3, 3) rotation."""
-    m = np.asarray(r, dtype=np.float64)
-    tr = np.trace(m)
-    if tr > 0:
-        s = 2.0 * np.sqrt(tr + 1.0)
-        q = [(m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, 0.25 * s]
-    else:
-        i = int(np.argmax(np.diag(m)))
-        j, k = (i + 1) % 3, (i + 2) % 3
-        s = 2.0 * np.sqrt(1.0 + m[i, i] - m[j, j] - m[k, k])
-        q = [0.0, 0.0, 0.0, (m[k, j] - m[j, k]) / s]
-        q[i] = 0.25 * s
-        q[j] = (m[j, i] + m[i, j]) / s
-        q[k] = (m[k, i] + m[i, k]) / s
-    q = np.array(q)
-    q /= np.linalg.norm(q)
+    q = Rotation.from_matrix(np.asarray(r, dtype=np.float64)).as_quat()
     return q if q[3] >= 0 else -q
 
 

@@ -51,6 +51,11 @@ class Intrinsics:
         """RealSense D405-like: ~87 x 58 degrees, 7-50 cm usable range (FACTS.md)."""
         return Intrinsics.from_fov(width, height, 87.0, 58.0, 0.07, 0.50)
 
+    def fov_deg(self) -> tuple[float, float]:
+        """(horizontal, vertical) field of view, degrees."""
+        return (float(2 * np.degrees(np.arctan(self.width / 2 / self.fx))),
+                float(2 * np.degrees(np.arctan(self.height / 2 / self.fy))))
+
     def scaled(self, factor: float) -> "Intrinsics":
         """The same field of view at ``factor`` x the resolution."""
         return Intrinsics(max(1, round(self.width * factor)), max(1, round(self.height * factor)), self.fx * factor,

@@ -144,6 +144,8 @@ class BodyState:
     omega: np.ndarray
     """Angular velocity, rad/s, world frame."""
     rotor_speeds: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    rotation: np.ndarray | None = None
+    """(3, 3) body-to-world rotation of ``quat_xyzw`` (pybullet computes it with the state)."""
 
 
 class QuadrotorBody:
@@ -171,7 +173,8 @@ class QuadrotorBody:
         pb, c = self.world.pb, self.world.client
         pos, quat = pb.getBasePositionAndOrientation(self.uid, physicsClientId=c)
         v, om = pb.getBaseVelocity(self.uid, physicsClientId=c)
-        return BodyState(np.array(pos), np.array(quat), np.array(v), np.array(om), self.w.copy())
+        rot = np.array(pb.getMatrixFromQuaternion(quat, physicsClientId=c)).reshape(3, 3)
+        return BodyState(np.array(pos), np.array(quat), np.array(v), np.array(om), self.w.copy(), rot)
 
     def set_gimbal(self, pitch: float) -> None:
         """Command the gimbal pitch, radians (positive looks down)."""

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 from pymavlink import mavutil
 
+from leafnbv.errors import LeafnbvError
 from leafnbv.flight.mavlink.mission import MissionItem
 
 mav = mavutil.mavlink
@@ -27,15 +28,15 @@ GCS_SYSTEM, GCS_COMPONENT = 255, 190
 COPTER_MODES = {"STABILIZE": 0, "AUTO": 3, "GUIDED": 4, "LOITER": 5, "RTL": 6, "LAND": 9}
 
 
-class MavlinkTimeout(RuntimeError):
+class MavlinkTimeout(LeafnbvError, RuntimeError):
     """An exchange got no (valid) answer within its retries."""
 
 
-class MavlinkConnectError(RuntimeError):
+class MavlinkConnectError(LeafnbvError, RuntimeError):
     """The connection string could not be opened (bad address, port in use, no such device)."""
 
 
-class MavlinkRejected(RuntimeError):
+class MavlinkRejected(LeafnbvError, RuntimeError):
     """The vehicle answered with a refusal (MISSION_ACK / COMMAND_ACK not accepted)."""
 
 

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 
+from leafnbv.errors import LeafnbvError
 from leafnbv.flight.mavlink.frames import Home, enu_to_geodetic, enu_to_ned, yaw_enu_to_heading_deg
 from leafnbv.flight.trajectory import Waypoint
 
@@ -32,7 +33,7 @@ CMD_IMAGE_START_CAPTURE = 2000
 MOUNT_MODE_MAVLINK_TARGETING = 2
 
 
-class MissionFileError(ValueError):
+class MissionFileError(LeafnbvError, ValueError):
     """A QGC WPL file that cannot be read; names the file and line."""
 
 

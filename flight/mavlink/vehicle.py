@@ -19,8 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 from pymavlink import mavutil
+from scipy.spatial.transform import Rotation
 
-from leafnbv.flight.control import GeometricController, quat_to_rot
+from leafnbv.flight.control import GeometricController
 from leafnbv.flight.fly import OK, FlyParams, fly
 from leafnbv.flight.mavlink.frames import Home, enu_to_geodetic, enu_to_ned, heading_deg_to_yaw_enu, geodetic_to_enu, ned_to_enu
 from leafnbv.flight.mavlink.link import COPTER_MODES
@@ -83,7 +84,7 @@ class SimVehicle:
         n, e, d = enu_to_ned(pos)
         vn, ve, vd = enu_to_ned(vel)
         self.conn.mav.local_position_ned_send(self._boot_ms(), n, e, d, vn, ve, vd)
-        rot = quat_to_rot(quat)
+        rot = Rotation.from_quat(quat).as_matrix()
         yaw = np.arctan2(rot[1, 0], rot[0, 0])
         roll = np.arctan2(rot[2, 1], rot[2, 2])
         pitch = -np.arcsin(np.clip(rot[2, 0], -1, 1))
@@ -209,7 +210,7 @@ class SimVehicle:
 
     def _fly_to(self, target: np.ndarray, yaw: float, pitch: float) -> bool:
         s = self.body.state()
-        rot = quat_to_rot(s.quat_xyzw)
+        rot = s.rotation
         a = Waypoint(s.position, float(np.arctan2(rot[1, 0], rot[0, 0])), self.body.gimbal_target)
         log = fly(self.world, self.body, [plan_leg(a, Waypoint(target, yaw, pitch), self.limits)], self.ctl, FlyParams(),
                   t0=self.sim_t)
@@ -239,12 +240,12 @@ class SimVehicle:
                 target = self._target_enu(it)
                 if it.command == CMD_NAV_TAKEOFF:
                     target = np.array([s.position[0], s.position[1], self._target_enu(it)[2]])
-                rot = quat_to_rot(s.quat_xyzw)
+                rot = s.rotation
                 yaw = heading_deg_to_yaw_enu(it.param4) if it.command == CMD_NAV_WAYPOINT else float(np.arctan2(rot[1, 0], rot[0, 0]))
                 ok = self._fly_to(target, yaw, pitch)
             elif it.command == CMD_NAV_LAND:
                 s = self.body.state()
-                rot = quat_to_rot(s.quat_xyzw)
+                rot = s.rotation
                 ok = self._fly_to(np.array([s.position[0], s.position[1], ground + 0.05]),
                                   float(np.arctan2(rot[1, 0], rot[0, 0])), pitch)
                 self.armed = False

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
+from leafnbv.errors import LeafnbvError
 from leafnbv.sim.plant.meshing import MeshParams, mesh_leaf_cached, points_to_mesh_distance
 from leafnbv.sim.plant.organs import sample_triangles
 
@@ -31,7 +32,7 @@ DEFAULT_TOLERANCES = (0.001, 0.002, 0.005)
 NAN = float("nan")
 
 
-class MetricsInputError(ValueError):
+class MetricsInputError(LeafnbvError, ValueError):
     """A metric was given input it cannot evaluate (wrong shape, empty reference, ...)."""
 
 

@@ -1,4 +1,4 @@
-"""``leafnbv mavlink export`` and ``leafnbv mavlink dry-run``: a planned scan as a MAVLink mission, flown.
+"""``leafnbv mavlink dry-run``: a planned scan as a MAVLink mission, uploaded, checked and flown.
 
 The dry-run plans the scenario's scan offline (its planner, HPR, routed
 costs), turns the routed tour into a mission, and, unless ``--connect``
@@ -21,55 +21,19 @@ from leafnbv.flight.mavlink.faults import Faults, add_faults  # first: sets MAVL
 from leafnbv.flight.mavlink.frames import Home, ned_to_enu
 from leafnbv.flight.mavlink.link import GroundLink, LinkParams, Tlog, attach_tlog, open_connection
 from leafnbv.flight.mavlink.mission import CMD_NAV_WAYPOINT, build_mission, write_wpl
-from leafnbv.flight.trajectory import Waypoint
-from leafnbv.scenarios.cli.fly_route import limits_of, plan_views
+from leafnbv.flight.route_plan import limits_of
 from leafnbv.scenarios.config.mission import MissionScenario, load_scenario
+from leafnbv.scenarios.mavlink.scan import plan_scan
 from leafnbv.scenarios.mission.run import load_cloud
 from leafnbv.atomicio import write_json_atomic
 from leafnbv.sim.plant.cloud import PLANT_CLASSES, TABLE
 from pymavlink import mavutil  # noqa: E402 (after leafnbv.flight.mavlink)
 
 
-def plan_scan(s: MissionScenario, cloud):
-    """The scenario's planned closed tour as routed waypoints: (waypoints, is_view, sequence, cands, vehicle)."""
-    from leafnbv.planner.policies import PlanningProblem, plan
-    from leafnbv.planner.views import budgets
-    from leafnbv.planner.visibility import HPRVisibility
-    from leafnbv.scenarios.mission.loop import make_policy
-    from leafnbv.scenarios.mission.geometry import mission_geometry
-
-    geo = mission_geometry(s, cloud)
-    model, cands, vehicle, obstacle, rp, dist = geo.model, geo.cands, geo.vehicle, geo.obstacle, geo.routing, geo.routed
-    vis = HPRVisibility(model.points, s.planner.hpr_radius, plant_key=model.digest())
-    problem = PlanningProblem(model.points, model.leaf_index, cands, tuple(vis.visible(v) for v in cands.views),
-                              budgets(cands.radius)[s.planner.budget], dist=dist)
-    seq = list(plan(problem, make_policy(s)).sequence)
-    tour = seq + [seq[0]]
-    rp_plan = plan_views(cands, tour, obstacle, vehicle, rp)
-    points, is_view = [rp_plan.waypoints[0]], [True]
-    for leg, k in zip(rp_plan.legs, range(len(rp_plan.legs))):
-        end = leg.end
-        points.append(Waypoint(end.position, end.yaw, end.pitch))
-        is_view.append(k in rp_plan.view_leg_end)
-    is_view[-1] = False  # back at s1: no second capture
-    return points, is_view, seq, cands, vehicle, model
-
-
 def free_udp_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
-
-
-def export(scenario_path, out: Path, frame: str = "global", home: Home = Home(), overrides=()) -> dict:
-    """Write the planned scan as a QGC WPL 110 mission."""
-    _, s = load_scenario(scenario_path, overrides)
-    points, is_view, seq, _, _, _ = plan_scan(s, load_cloud(s))
-    items = build_mission(points, home, frame, is_view=is_view)
-    write_wpl(items, out)
-    north, east = home.degE7_step_m()
-    return {"file": str(out), "items": len(items), "views": seq, "frame": frame,
-            "degE7_step_north_mm": round(north * 1e3, 2), "degE7_step_east_mm": round(east * 1e3, 2)}
 
 
 def _start_vehicle(s: MissionScenario, cloud, points, port: int, home: Home, faults: Faults, seed: int):
@@ -114,9 +78,10 @@ def dry_run(scenario_path, out: Path, connect: str | None = None, faults: Faults
     """Upload, verify, arm and fly the scenario's scan over MAVLink; report what happened."""
     t0 = time.perf_counter()
     _, s = load_scenario(scenario_path, overrides)
-    cloud = load_cloud(s)
-    points, is_view, seq, _, _, _ = plan_scan(s, cloud)
-    items = build_mission(points, home, "global", is_view=is_view)
+    cloud = load_cloud(s.plant)
+    scan = plan_scan(s, cloud)
+    points, seq = list(scan.points), list(scan.sequence)
+    items = build_mission(points, home, "global", is_view=list(scan.is_view))
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     write_wpl(items, out / "mission.waypoints")

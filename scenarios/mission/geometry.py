@@ -1,4 +1,9 @@
-"""What a mission and its MAVLink export share: the model, candidates, vehicle, obstacle and routed costs."""
+"""What a mission, a fly-route and a MAVLink export share: the model, candidates, vehicle, obstacle and routes.
+
+Built once per (scenario, plant) by :func:`mission_geometry`, so every
+command that flies or exports candidate views plans over the same views,
+with the same vehicle and the same collision-safe routes.
+"""
 
 from __future__ import annotations
 
@@ -6,8 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from leafnbv.flight.route_plan import RoutePlan, limits_of, plan_route
 from leafnbv.flight.routing import Obstacle, RoutingParams, routed_distances
-from leafnbv.flight.trajectory import Waypoint, camera_waypoint
+from leafnbv.flight.trajectory import Limits, Waypoint, camera_waypoint
 from leafnbv.planner.views import CandidateSet, quarter_cylinder
 from leafnbv.scenarios.config.mission import MissionScenario
 from leafnbv.sim.plant.cloud import PLANT_CLASSES, PlantCloud
@@ -16,8 +22,17 @@ from leafnbv.sim.quadrotor import QuadParams, preset
 
 @dataclass(frozen=True, eq=False)
 class MissionGeometry:
-    """Attributes: ``model`` the planner's cloud; ``waypoints`` the body waypoint of each candidate;
-    ``routed`` (M, M) metres of collision-safe route between candidates' body positions."""
+    """The fixed geometry of a mission.
+
+    Attributes:
+        model: the planner's cloud (plant classes, voxel-downsampled), metres, world.
+        cands: the candidate views of ``model``.
+        vehicle: the vehicle's figures (the scenario's preset and limits).
+        obstacle: the plant as routing sees it.
+        routing: routing parameters.
+        waypoints: the body waypoint that puts the camera at each candidate, in candidate order.
+        routed: (M, M) float64 metres of collision-safe route between the candidates' body positions.
+    """
 
     model: PlantCloud
     cands: CandidateSet
@@ -27,8 +42,21 @@ class MissionGeometry:
     waypoints: tuple[Waypoint, ...]
     routed: np.ndarray
 
+    @property
+    def limits(self) -> Limits:
+        return limits_of(self.vehicle)
+
+    def route(self, sequence) -> RoutePlan:
+        """Collision-safe Ruckig legs visiting the candidates ``sequence`` (indices) in order."""
+        return plan_route([self.waypoints[i] for i in sequence], self.obstacle, self.limits, self.routing)
+
+    def chord(self, a: int, b: int) -> float:
+        """Straight-line distance between two candidates' camera positions, metres (the paper's cost)."""
+        return float(np.linalg.norm(self.cands.views[b].position - self.cands.views[a].position))
+
 
 def mission_geometry(s: MissionScenario, cloud: PlantCloud) -> MissionGeometry:
+    """The geometry of scenario ``s`` on the full labelled ``cloud`` (metres, world)."""
     model = cloud.crop_classes(PLANT_CLASSES)
     model = model.voxel_downsample(s.plant.voxel) if s.plant.voxel else model
     cands = quarter_cylinder(*model.bounds(), s.views)

@@ -1,4 +1,4 @@
-"""A mission's folder: summary.json, steps.csv, reconstruction.ply, meshes/, mission.png.
+"""A mission's folder: summary.json, steps.csv, reconstruction.ply, meshes/, mission.png (from viz).
 
 Every file is written atomically.  :func:`write_partial` runs after every
 step, so a crash leaves a valid ``summary.json`` marked ``"partial": true``
@@ -7,19 +7,22 @@ and the reconstruction so far.
 
 from __future__ import annotations
 
-import time
-from dataclasses import asdict
+from dataclasses import asdict, fields
+from enum import Enum
 from pathlib import Path
 
 import numpy as np
 
+from leafnbv.atomicio import write_csv_atomic, write_json_atomic
 from leafnbv.scenarios.evaluation.metrics import f1_sensitivity
-from leafnbv.atomicio import atomic_path, write_csv_atomic, write_json_atomic
+from leafnbv.scenarios.mission.record import Step
 from leafnbv.sim.plant.cloud import LEAF, PlantCloud
 from leafnbv.sim.plant.io import write_ply
 
 
 def _plain(v):
+    if isinstance(v, Enum):
+        return v.value
     if isinstance(v, float) and not np.isfinite(v):
         return None
     if isinstance(v, (np.floating, np.integer)):
@@ -43,8 +46,7 @@ def summary(rec, partial: bool) -> dict:
     pts, _ = rec.reconstruction
     f1 = {}
     if partial:  # after every step: the step's own F1, not the sensitivity sweep
-        last = rec.steps[-1] if rec.steps else {}
-        f1 = {f"{s.metrics.f1_tolerance * 1e3:g}mm": {"f1": last.get("f1")}}
+        f1 = {f"{s.metrics.f1_tolerance * 1e3:g}mm": {"f1": rec.steps[-1].f1 if rec.steps else None}}
     elif rec.reference_points is not None and len(rec.reference_points):
         tols = sorted({0.001, 0.002, 0.005, s.metrics.f1_tolerance})
         f1 = {f"{t * 1e3:g}mm": asdict(r) for t, r in f1_sensitivity(pts, rec.reference_points, tols).items()}
@@ -53,15 +55,15 @@ def summary(rec, partial: bool) -> dict:
     return _plain({
         "partial": partial, "status": rec.status, "detail": rec.detail,
         "plant": rec.plant_name, "seed": s.seed, "scenario": asdict(s),
-        "views": [r["view"] for r in steps], "n_views": len(steps),
+        "views": [r.view for r in steps], "n_views": len(steps),
         "budget_m": rec.budget, "flown_total_m": rec.flown_total,
-        "flown_tour_m": rec.flown_total - rec.landing_flown,
+        "flown_tour_m": rec.flown_tour,
         "planned_total_m": rec.planned_total,
-        "chord_total_m": float(sum(r["chord_m"] for r in steps)),
-        "chord_tour_m": _chord_tour(rec, [r["view"] for r in steps]),
+        "chord_total_m": float(sum(r.chord_m for r in steps)),
+        "chord_tour_m": _chord_tour(rec, [r.view for r in steps]),
         "unsafe_views": list(rec.unsafe_views),
-        "budget_used_pct": 100.0 * (rec.flown_total - rec.landing_flown) / rec.budget,
-        "legs": [{k: r[k] for k in ("view", "chord_m", "planned_m", "flown_m")} for r in steps[1:]],
+        "budget_used_pct": 100.0 * rec.flown_tour / rec.budget,
+        "legs": [{"view": r.view, "chord_m": r.chord_m, "planned_m": r.planned_m, "flown_m": r.flown_m} for r in steps[1:]],
         "f1": main.get("f1"), "precision": main.get("precision"), "recall": main.get("recall"),
         "f1_sensitivity": f1, "reconstruction_points": int(len(pts)),
         "reference_points": int(len(rec.reference_points)) if rec.reference_points is not None else 0,
@@ -77,16 +79,36 @@ def _chord_tour(rec, views) -> float:
     return tour_cost(distance_matrix(rec.cands.positions), views) if len(views) > 1 else 0.0
 
 
+STEP_COLUMNS = [f.name for f in fields(Step)]
+
+
+def write_steps(rec, out: Path) -> None:
+    write_csv_atomic(out / "steps.csv", [_plain(asdict(r)) for r in rec.steps], STEP_COLUMNS)
+
+
+def write_summary(rec, out: Path, partial: bool = False) -> dict:
+    """``summary.json`` (and returns it)."""
+    result = summary(rec, partial=partial)
+    write_json_atomic(out / "summary.json", result)
+    return result
+
+
 def write_partial(rec, out: Path) -> None:
     """The summary (marked partial) and steps so far."""
-    write_csv_atomic(out / "steps.csv", rec.steps)
-    write_json_atomic(out / "summary.json", summary(rec, partial=True))
+    write_steps(rec, out)
+    write_summary(rec, out, partial=True)
 
 
 def write_final(rec, out: Path) -> dict:
     """Everything; returns the summary."""
-    t = time.perf_counter()
     out.mkdir(parents=True, exist_ok=True)
+    with rec.timings.part("metrics"):
+        _write_products(rec, out)
+    write_steps(rec, out)
+    return write_summary(rec, out)
+
+
+def _write_products(rec, out: Path) -> None:
     cloud = reconstruction_cloud(rec)
     if len(cloud):
         write_ply(cloud, out / "reconstruction.ply")
@@ -107,45 +129,6 @@ def write_final(rec, out: Path) -> dict:
             if m.method != "none":
                 write_obj(out / "meshes" / f"leaf_{int(k):03d}.obj", m.vertices, m.triangles)
     if s.output.figure:
+        from leafnbv.scenarios.viz.mission_png import figure
+
         figure(rec, out / "mission.png")
-    rec.timings.metrics += time.perf_counter() - t
-    write_csv_atomic(out / "steps.csv", rec.steps)
-    result = summary(rec, partial=False)
-    write_json_atomic(out / "summary.json", result)
-    return result
-
-
-def figure(rec, path: Path) -> Path:
-    """PNG: top-down and side view of the plant (observed vs not), candidates and the flown path."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    model = rec.model
-    leaf = model.leaf_index >= 0
-    obs = np.zeros(len(model), bool)
-    obs[rec.model_observed] = True
-    flown = np.concatenate(rec.flown_path) if rec.flown_path else np.zeros((0, 3))
-    cams = rec.cands.positions
-    fig, axes = plt.subplots(1, 2, figsize=(11, 5))
-    for ax, (i, j, name) in zip(axes, ((0, 1, "top view (x, y)"), (0, 2, "side view (x, z)"))):
-        sub = np.random.default_rng(0).permutation(len(model))[:20000]
-        m = sub[leaf[sub]]
-        ax.scatter(model.points[sub[~leaf[sub]], i], model.points[sub[~leaf[sub]], j], s=0.3, c="0.6")
-        ax.scatter(model.points[m, i], model.points[m, j], s=0.3, c=np.where(obs[m], "tab:green", "tab:red"))
-        ax.scatter(cams[:, i], cams[:, j], marker="^", s=25, c="k", label="candidate views")
-        seq = [r["view"] for r in rec.steps]
-        ax.scatter(cams[seq, i], cams[seq, j], marker="^", s=60, facecolors="none", edgecolors="tab:orange",
-                   label="visited")
-        if len(flown):
-            ax.plot(flown[:, i], flown[:, j], lw=0.8, c="tab:blue", label="flown path")
-        ax.set_aspect("equal")
-        ax.set_title(name)
-    axes[0].legend(fontsize=7, loc="lower left")
-    fig.suptitle(f"{rec.plant_name}: {rec.status}, {len(rec.steps)} views; leaf points observed (green) / missed (red)")
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
-    return path

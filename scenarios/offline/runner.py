@@ -1,48 +1,55 @@
-"""The paper's offline experiments: plants x budgets x methods, HPR visibility, Euclidean tours.
+"""The paper's offline runs: one plant x budget x method, HPR (or rendered) visibility, Euclidean tours.
 
-Work is split per plant (visibility is computed once per plant and view and
-shared by all its runs); plants are spread over processes.  Every run's
-result is a JSON file written atomically as soon as it finishes, named by
-(plant, budget, method); a sweep started again skips the runs already on
-disk, so an interrupted sweep resumes without redoing or losing anything.
-Same scenario, same numbers: nothing here draws random numbers except the
-seeded generator.
+A run is a pure function of its configuration: :func:`prepare_plant` does
+what every run of a plant shares (the model, the candidates, per-view
+visibility, the F1 reference) and :func:`run_method` plans one budget with
+one method on it.  Grids of runs go through the sweep engine
+(:mod:`leafnbv.scenarios.sweep`), which batches the runs of a plant onto one
+worker and stores each result as it finishes.  Nothing here draws random
+numbers except the seeded generator.
 """
 
 from __future__ import annotations
 
-import json
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
-from leafnbv.planner.gains import CentroidGain, CountGain
+from leafnbv.planner.methods import POLICY_METHODS, make_policy
 from leafnbv.planner.oracle import solve_oracle
-from leafnbv.planner.policies import Greedy, PlanningProblem, RecedingHorizon, plan
+from leafnbv.planner.policies import PlanningProblem, plan
 from leafnbv.planner.views import budgets, quarter_cylinder
 from leafnbv.planner.visibility import Frustum, HPRVisibility
-from leafnbv.scenarios.config.offline import BUDGET_NAMES, OfflineScenario
+from leafnbv.scenarios.config.offline import OfflineScenario
+from leafnbv.scenarios.config.sections import PlantsSection
 from leafnbv.scenarios.evaluation.metrics import f1_sensitivity
-from leafnbv.atomicio import write_json_atomic
 from leafnbv.sim.plant.cloud import PLANT_CLASSES, PlantCloud
 
 F1_SENSITIVITY = (0.001, 0.002, 0.005)
 
 
-def plant_specs(s: OfflineScenario) -> list[dict]:
-    """The plants of a scenario as plain dicts (picklable work items)."""
-    if s.plants.plants_dir:
-        files = sorted(p for p in Path(s.plants.plants_dir).iterdir() if p.suffix.lower() in (".xyz", ".ply"))
+def plant_specs(plants: PlantsSection) -> list[dict]:
+    """The plants of a ``[plants]`` section as plain dicts: ``{"file", "name"}`` or ``{"cultivar", "stage",
+    "seed", "name"}``."""
+    if plants.plants_dir:
+        from leafnbv.scenarios.config.schema import ConfigError
+
+        folder = Path(plants.plants_dir)
+        try:
+            files = sorted(p for p in folder.iterdir() if p.suffix.lower() in (".xyz", ".ply"))
+        except FileNotFoundError:
+            raise ConfigError(f"[plants] plants_dir: {folder}: no such folder") from None
+        except NotADirectoryError:
+            raise ConfigError(f"[plants] plants_dir: {folder}: not a folder") from None
         if not files:
-            raise FileNotFoundError(f"{s.plants.plants_dir}: no .xyz or .ply plant files")
-        return [{"file": str(f), "name": f.stem} for f in files]
+            raise ConfigError(f"[plants] plants_dir: {folder}: no .xyz or .ply plant files")
+        return [{"file": str(f.resolve()), "name": f.stem} for f in files]
     from leafnbv.sim.plant.stages import stage_name
 
-    return [{"cultivar": c, "stage": k, "seed": s.plants.seed, "name": stage_name(c, k)}
-            for c in s.plants.cultivars for k in s.plants.stages]
+    return [{"cultivar": c, "stage": k, "seed": plants.seed, "name": stage_name(c, k)}
+            for c in plants.cultivars for k in plants.stages]
 
 
 def load_cloud(spec: dict) -> PlantCloud:
@@ -69,9 +76,9 @@ def visible_sets(cloud: PlantCloud, model: PlantCloud, cands, s: OfflineScenario
                             plant_key=model.digest())
         return tuple(vis.visible(v) for v in cands.views)
     from leafnbv.planner.visibility import RenderedVisibility
-    from leafnbv.sim.renderer import WorldRenderer
     from leafnbv.sim.camera import Intrinsics
     from leafnbv.sim.plant.cloud import TABLE
+    from leafnbv.sim.renderer import WorldRenderer
     from leafnbv.sim.world import SimWorld
 
     with SimWorld() as world:
@@ -79,20 +86,6 @@ def visible_sets(cloud: PlantCloud, model: PlantCloud, cands, s: OfflineScenario
         vis = RenderedVisibility(model.points, WorldRenderer(world, Intrinsics.d405(), model.digest()),
                                  s.visibility.tolerance, plant_key=model.digest())
         return tuple(vis.visible(v) for v in cands.views)
-
-
-def run_path(out_dir: Path, plant: str, budget: str, method: str) -> Path:
-    return Path(out_dir) / "runs" / f"{plant}__{budget}__{method}.json"
-
-
-def _policy(method: str, s: OfflineScenario):
-    if method == "attention":
-        return Greedy(CountGain(), name="attention")
-    if method == "cig":
-        return Greedy(CentroidGain(), name="cig")
-    if method == "rh-cig":
-        return RecedingHorizon(CentroidGain(), window=s.planner.window, scoring=s.planner.scoring, name="rh-cig")
-    raise ValueError(method)
 
 
 @dataclass(frozen=True)
@@ -130,11 +123,11 @@ def run_method(spec: dict, s: OfflineScenario, pp: PreparedPlant, bname: str, me
     oracle = None
     if method == "oracle":
         # the heuristics' tours guard against a time limit that ends on a poor incumbent
-        heur = tuple(plan(problem, _policy(m, s)).sequence for m in ("attention", "cig", "rh-cig"))
+        heur = tuple(plan(problem, make_policy(m, s.planner.window, s.planner.scoring)).sequence for m in POLICY_METHODS)
         result, info = solve_oracle(problem, time_limit=s.planner.oracle_time_limit, incumbents=heur)
         oracle = asdict(info)
     else:
-        result = plan(problem, _policy(method, s))
+        result = plan(problem, make_policy(method, s.planner.window, s.planner.scoring))
     t_plan = time.perf_counter() - t1
     observed = result.state.observed & leaf
     recon = model.points[observed]
@@ -157,54 +150,3 @@ def run_method(spec: dict, s: OfflineScenario, pp: PreparedPlant, bname: str, me
 
         row["surface"] = plant_surface_metrics(model.points, model.leaf_index, result.state.observed).to_dict()
     return row
-
-
-def run_plant(spec: dict, s: OfflineScenario, out_dir: str) -> list[dict]:
-    """All pending (budget, method) runs of one plant; each result written as it finishes."""
-    out = Path(out_dir)
-    pending = [(b, m) for b in BUDGET_NAMES if b in s.planner.budgets for m in s.planner.methods
-               if not run_path(out, spec["name"], b, m).exists()]
-    if not pending:
-        return []
-    pp = prepare_plant(spec, s)
-    results = []
-    for bname, method in pending:
-        row = run_method(spec, s, pp, bname, method)
-        write_json_atomic(run_path(out, spec["name"], bname, method), row)
-        results.append(row)
-    return results
-
-
-def run_offline(s: OfflineScenario, out_dir, progress: bool = True) -> list[dict]:
-    """Run (or resume) a whole sweep; returns every run's row, read back from disk."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    specs = plant_specs(s)
-    total = len(specs) * len(s.planner.budgets) * len(s.planner.methods)
-    done = sum(run_path(out, p["name"], b, m).exists() for p in specs for b in s.planner.budgets for m in s.planner.methods)
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=total, initial=done, desc="offline runs", unit="run")
-    if s.run.workers > 1 and len(specs) > 1:
-        with ProcessPoolExecutor(max_workers=s.run.workers) as pool:
-            futures = [pool.submit(run_plant, p, s, str(out)) for p in specs]
-            for fut in as_completed(futures):
-                rows = fut.result()
-                if bar:
-                    bar.update(len(rows))
-    else:
-        for p in specs:
-            rows = run_plant(p, s, str(out))
-            if bar:
-                bar.update(len(rows))
-    if bar:
-        bar.close()
-    return collect(out)
-
-
-def collect(out_dir) -> list[dict]:
-    """Every run result in ``out_dir/runs``, sorted by (plant, budget, method)."""
-    rows = [json.loads(p.read_text()) for p in sorted((Path(out_dir) / "runs").glob("*.json"))]
-    return sorted(rows, key=lambda r: (r["plant"], r["budget"], r["method"]))

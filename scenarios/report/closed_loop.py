@@ -1,75 +1,68 @@
-"""Closed-loop missions beside the offline plans: markdown tables for EXPERIMENTS.md."""
+"""Closed-loop tables: every mission of a grid, and the means per budget and method.
+
+Rows are mission summaries (``summary.json``, or a sweep store's results)
+with the axes that label them (plant, budget, method).  Offline rows of the
+same plants, when given, put the paper-style F1 and view count beside each.
+"""
 
 from __future__ import annotations
 
-import json
 from collections import defaultdict
-from pathlib import Path
 
 import numpy as np
 
 
-def load_missions(root) -> list[dict]:
-    """Final summaries of every mission folder under ``root`` (partial ones are skipped)."""
-    out = []
-    for f in sorted(Path(root).glob("*/summary.json")):
-        s = json.loads(f.read_text())
-        if not s.get("partial", True):
-            s["_dir"] = f.parent.name
-            out.append(s)
-    return out
+def _ratio(a, b) -> float:
+    return a / b if a is not None and b else float("nan")
 
 
-def _key(s: dict) -> tuple[str, str, str]:
-    plant, budget, method = s["_dir"].split("__")
-    return plant, budget, method
+def _mean(values) -> float:
+    """Mean of the finite values (NaN, without a warning, when there are none)."""
+    v = [x for x in values if np.isfinite(x)]
+    return float(np.mean(v)) if v else float("nan")
 
 
-def closed_vs_offline(missions: list[dict], offline_rows: list[dict]) -> str:
-    """Per (plant, budget, method): F1 and views offline vs closed loop; chord, planned and flown length."""
+def mission_table(missions: list[tuple[dict, dict]], offline_rows: list[dict] = ()) -> str:
+    """Markdown, one row per ``(axes, summary)``: F1 (offline beside it if known), views, lengths, status."""
     off = {(r["plant"], r["budget"], r["method"]): r for r in offline_rows}
-    lines = ["| plant | budget | method | F1 offline | F1 closed loop | views offline / closed | Euclidean tour m | planned m | flown m | flown / Euclidean | budget used | status |",
+    lines = ["| plant | budget | method | F1 offline | F1 closed loop | views offline / closed | Euclidean tour m | "
+             "planned m | flown m | flown / Euclidean | budget used | status |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    for s in sorted(missions, key=_key):
-        plant, budget, method = _key(s)
-        o = off.get((plant, budget, method))
-        chord = s.get("chord_tour_m") or float("nan")
-        f1o = f"{100 * o['f1']:.2f}" if o else "–"
-        vo = str(o["views"]) if o else "–"
-        lines.append(f"| {plant} | {budget} | {method} | {f1o} | {100 * (s['f1'] or 0):.2f} | {vo} / {s['n_views']} | "
-                     f"{chord:.3f} | {s['planned_total_m']:.3f} | {s['flown_tour_m']:.3f} | {s['flown_tour_m'] / chord:.2f} | "
-                     f"{s['budget_used_pct']:.1f} % | {s['status']} |")
+    for ax, s in sorted(missions, key=lambda m: (m[0]["plant"], m[0]["budget"], m[0]["method"])):
+        o = off.get((ax["plant"], ax["budget"], ax["method"]))
+        f1_off, views_off = (f"{100 * o['f1']:.2f}", o["views"]) if o else ("–", "–")
+        lines.append(
+            f"| {ax['plant']} | {ax['budget']} | {ax['method']} | {f1_off} | "
+            f"{100 * (s['f1'] or 0):.2f} | {views_off} / {s['n_views']} | {s['chord_tour_m']:.3f} | "
+            f"{s['planned_total_m']:.3f} | {s['flown_tour_m']:.3f} | {_ratio(s['flown_tour_m'], s['chord_tour_m']):.2f} | "
+            f"{s['budget_used_pct']:.1f} % | {s['status']} |")
     return "\n".join(lines) + "\n"
 
 
-def method_means(missions: list[dict], offline_rows: list[dict]) -> str:
-    """Means per method and budget over the plants flown."""
+def method_means(missions: list[tuple[dict, dict]], offline_rows: list[dict] = ()) -> str:
+    """Markdown: per budget and method, missions, completed, mean F1 (and offline's), views, length ratios."""
     off = {(r["plant"], r["budget"], r["method"]): r for r in offline_rows}
     groups = defaultdict(list)
-    for s in missions:
-        plant, budget, method = _key(s)
-        groups[(budget, method)].append((s, off.get((plant, budget, method))))
-    lines = ["| budget | method | missions | F1 offline | F1 closed loop | views offline / closed | flown / Euclidean tour | flown / planned | budget used |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    for ax, s in missions:
+        groups[(ax["budget"], ax["method"])].append((s, off.get((ax["plant"], ax["budget"], ax["method"]))))
+    lines = ["| budget | method | missions | completed | F1 offline | F1 closed loop | views offline / closed | "
+             "flown / Euclidean tour | flown / planned | budget used |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for (budget, method), items in sorted(groups.items()):
         cl = [s for s, _ in items]
         of = [o for _, o in items if o]
+        f1_off = f"{100 * np.mean([o['f1'] for o in of]):.2f}" if of else "–"
+        views_off = f"{np.mean([o['views'] for o in of]):.1f}" if of else "–"
         lines.append(
-            f"| {budget} | {method} | {len(cl)} | {100 * np.mean([o['f1'] for o in of]):.2f} | "
-            f"{100 * np.mean([s['f1'] or 0 for s in cl]):.2f} | {np.mean([o['views'] for o in of]):.1f} / "
-            f"{np.mean([s['n_views'] for s in cl]):.1f} | {np.mean([s['flown_tour_m'] / s['chord_tour_m'] for s in cl]):.2f} | "
-            f"{np.mean([s['flown_tour_m'] / s['planned_total_m'] for s in cl]):.3f} | {np.mean([s['budget_used_pct'] for s in cl]):.1f} % |")
+            f"| {budget} | {method} | {len(cl)} | {sum(s['status'] == 'COMPLETED' for s in cl)} | {f1_off} | "
+            f"{100 * np.mean([s['f1'] or 0 for s in cl]):.2f} | {views_off} / {np.mean([s['n_views'] for s in cl]):.1f} | "
+            f"{_mean([_ratio(s['flown_tour_m'], s['chord_tour_m']) for s in cl]):.2f} | "
+            f"{_mean([_ratio(s['flown_tour_m'], s['planned_total_m']) for s in cl]):.3f} | "
+            f"{np.mean([s['budget_used_pct'] for s in cl]):.1f} % |")
     return "\n".join(lines) + "\n"
 
 
-def predict_comparison(hpr: list[dict], render: list[dict]) -> str:
-    """RH-CIG closed loop predicting with HPR vs with rendering, same plants and budgets."""
-    by = {_key(s): s for s in hpr}
-    lines = ["| plant | budget | F1 (HPR-predicted) | F1 (render-predicted) | views | same tour |", "|---|---|---|---|---|---|"]
-    for r in sorted(render, key=_key):
-        h = by.get(_key(r))
-        if not h:
-            continue
-        lines.append(f"| {_key(r)[0]} | {_key(r)[1]} | {100 * (h['f1'] or 0):.2f} | {100 * (r['f1'] or 0):.2f} | "
-                     f"{h['n_views']} / {r['n_views']} | {'yes' if h['views'] == r['views'] else 'no'} |")
-    return "\n".join(lines) + "\n"
+def closed_loop_report(missions: list[tuple[dict, dict]], offline_rows: list[dict] = ()) -> str:
+    """Both tables, means first, as one markdown document."""
+    return ("## Means per budget and method\n\n" + method_means(missions, offline_rows)
+            + "\n## Every mission\n\n" + mission_table(missions, offline_rows))

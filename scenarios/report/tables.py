@@ -128,16 +128,19 @@ def figure_f1(rows, path) -> Path:
 
 
 def write_reports(rows, out_dir) -> dict:
-    """Write table_f1.md, table_surface.md, f1_vs_stage.png and runs.csv into ``out_dir``."""
+    """Write table_f1.md, table_surface.md, paper_comparison.md, f1_vs_stage.png and runs.csv into ``out_dir``."""
     out = Path(out_dir)
     write_text_atomic(out / "table_f1.md", table_f1(rows))
     write_text_atomic(out / "table_surface.md", table_surface(rows))
     figure_f1(rows, out / "f1_vs_stage.png")
+    write_text_atomic(out / "paper_comparison.md", paper_comparison(rows))
     keys = ["plant", "cultivar", "stage", "budget", "budget_m", "method", "views", "tour_length_m", "budget_used",
             "covered_leaf_points", "reference_points", "f1", "precision", "recall", "seconds_plan"]
+    if rows and "id" in rows[0]:
+        keys.insert(0, "id")
     write_csv_atomic(out / "runs.csv", rows, keys)
-    return {"tables": [str(out / "table_f1.md"), str(out / "table_surface.md")], "figure": str(out / "f1_vs_stage.png"),
-            "csv": str(out / "runs.csv")}
+    return {"tables": [str(out / "table_f1.md"), str(out / "table_surface.md"), str(out / "paper_comparison.md")],
+            "figure": str(out / "f1_vs_stage.png"), "csv": str(out / "runs.csv")}
 
 
 def paper_comparison(rows) -> str:

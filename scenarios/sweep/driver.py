@@ -106,12 +106,12 @@ def _label(axes: dict) -> str:
 
 
 def paper_row(rec: dict) -> dict:
-    """A store row as the offline report's row (plant, cultivar, stage, budget, method, f1 ...)."""
+    """A store row as the offline report's row (id, plant, cultivar, stage, budget, method, f1 ...)."""
     res, ax = rec["result"], rec["axes"]
     if rec["kind"] == "offline":
-        return dict(res)
+        return {"id": rec["id"], **res}
     plant = rec["config"]["scenario"]["plant"]
-    return {"plant": ax["plant"], "cultivar": None if plant["file"] else plant["cultivar"],
+    return {"id": rec["id"], "plant": ax["plant"], "cultivar": None if plant["file"] else plant["cultivar"],
             "stage": None if plant["file"] else plant["stage"], "budget": ax["budget"], "method": ax["method"],
             "budget_m": res["budget_m"], "views": res["n_views"], "tour_length_m": res["flown_tour_m"],
             "budget_used": res["budget_used_pct"] / 100.0, "reference_points": res["reference_points"],
@@ -121,29 +121,48 @@ def paper_row(rec: dict) -> dict:
             "status": res["status"]}
 
 
-def sweep_report(spec_path, out=None, overrides=()) -> dict:
-    """Paper-style tables and F1 figure from the store, one set per combination of the explicit axes."""
-    from leafnbv.scenarios.report.tables import write_reports
-    from leafnbv.atomicio import write_csv_atomic
-
-    sw = load_sweep(spec_path, overrides)
-    out = Path(out) if out else default_out(spec_path)
+def finished_records(sw: Sweep, out: Path) -> list[dict]:
+    """The store's finished runs of this sweep, in the sweep's order, labelled by its axes."""
     order = {r.id: k for k, r in enumerate(sw.runs)}
     recs = sorted(ResultStore(out, create=False).rows(order, status="done"), key=lambda rec: order[rec["id"]])
     for rec in recs:  # the store may hold a run from another sweep (same id): label it by this one
         rec["axes"] = sw.runs[order[rec["id"]]].axes
+    return recs
+
+
+def write_tables(recs: list[dict], folder: Path) -> dict:
+    """The paper's tables and F1 figure of these runs into ``folder``, plus the closed-loop tables of missions."""
+    from leafnbv.atomicio import write_text_atomic
+    from leafnbv.scenarios.report.closed_loop import closed_loop_report
+    from leafnbv.scenarios.report.tables import write_reports
+
+    files = write_reports([paper_row(rec) for rec in recs], folder)
+    missions = [(rec["axes"], rec["result"]) for rec in recs if rec["kind"] == "mission"]
+    if missions:
+        write_text_atomic(folder / "closed_loop.md", closed_loop_report(missions))
+        files["tables"].append(str(folder / "closed_loop.md"))
+    return files
+
+
+def sweep_report(spec_path, out=None, overrides=()) -> dict:
+    """Tables and figures from the store, one set per combination of the explicit axes, and ``runs.csv``."""
+    from leafnbv.atomicio import write_csv_atomic
+
+    sw = load_sweep(spec_path, overrides)
+    out = Path(out) if out else default_out(spec_path)
+    recs = finished_records(sw, out)
     if not recs:
-        raise FileNotFoundError(f"{out}: no finished runs of {sw.path} in the store (run `leafnbv sweep {sw.path}` first)")
-    rows = [paper_row(rec) for rec in recs]
+        raise StoreError(f"{out}: no finished runs of {sw.path} in the store (run `leafnbv sweep {sw.path}` first)")
     groups = defaultdict(list)
-    for rec, row in zip(recs, rows):
-        groups[tuple((k, rec["axes"][k]) for k in sw.axis_names)].append(row)
+    for rec in recs:
+        groups[tuple((k, rec["axes"][k]) for k in sw.axis_names)].append(rec)
     report = out / "report"
     written = {}
     for key, group in sorted(groups.items(), key=lambda kv: str(kv[0])):
         name = "__".join(f"{k}={v}" for k, v in key) or "all"
-        written[name] = write_reports(group, report / _safe(name))["tables"][0]
+        written[name] = write_tables(group, report / _safe(name))["tables"][0]
     # every run with its axes, one CSV for pandas / spreadsheets
+    rows = [paper_row(rec) for rec in recs]
     axis_cols = list(dict.fromkeys(k for rec in recs for k in rec["axes"]))
     value_cols = ["f1", "precision", "recall", "views", "tour_length_m", "budget_m", "budget_used", "seconds_plan"]
     write_csv_atomic(report / "runs.csv",
@@ -153,6 +172,21 @@ def sweep_report(spec_path, out=None, overrides=()) -> dict:
     st = sweep_status(spec_path, out, overrides, sw=sw)
     return {"report": str(report), "groups": written, "runs_in_report": len(recs), "pending": st["pending"],
             "failed": st["failed"], "csv": str(report / "runs.csv")}
+
+
+def run_grid(scenario_path, out, overrides=(), progress: bool = True, workers: int | None = None,
+             executor: str = "auto") -> dict:
+    """An offline or closed-loop grid scenario: its runs through the sweep engine into ``out`` (resumable,
+    a run redone only when its configuration changed), then its tables and figures in ``out``."""
+    from leafnbv.scenarios.config.mission import load_scenario
+
+    kind, cfg = load_scenario(scenario_path, overrides)
+    if kind == "mission":
+        raise StoreError(f"{scenario_path}: a single mission, not a grid (use `leafnbv run`)")
+    r = run_sweep(scenario_path, out, executor, workers or cfg.run.workers, None, False, overrides, progress)
+    recs = finished_records(load_sweep(scenario_path, overrides), Path(r["out"]))
+    files = write_tables(recs, Path(r["out"])) if recs else {}
+    return {**r, **files}
 
 
 def _safe(name: str) -> str:

@@ -27,11 +27,12 @@ from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Iterable, Iterator, Protocol
 
+from leafnbv.errors import LeafnbvError
 from leafnbv.scenarios.sweep.store import Outcome, finished_outcome, started_file
 from leafnbv.scenarios.sweep.worker import attempt_batch
 
 
-class ExecutorError(RuntimeError):
+class ExecutorError(LeafnbvError, RuntimeError):
     """The executor itself failed (no Dask installed, scheduler unreachable, workers keep dying)."""
 
 

@@ -29,8 +29,11 @@ from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
-from leafnbv.scenarios.config.offline import BUDGET_NAMES, ConfigError, apply_overrides, parse_offline
-from leafnbv.scenarios.config.mission import _read, parse_grid, parse_mission
+from leafnbv.planner.views import BUDGET_NAMES
+from leafnbv.scenarios.config.mission import MissionScenario, parse_grid, parse_mission
+from leafnbv.scenarios.config.paths import resolve_plant_file, resolve_scenario_path
+from leafnbv.scenarios.config.offline import parse_offline
+from leafnbv.scenarios.config.schema import ConfigError, apply_overrides, plain, read_toml
 from leafnbv.sim.plant.stages import stage_name
 
 SWEEP_KEYS = ("kind", "base", "set", "axes")
@@ -99,19 +102,6 @@ def _identity(config: dict) -> dict:
     return c
 
 
-def resolve_plant_file(file: str) -> str:
-    """An absolute path for a plant file given in a scenario: as given (from the working directory),
-    else from the repository root, as ``leafnbv run`` reads it."""
-    from leafnbv.scenarios.mission.run import REPO
-
-    p = Path(file)
-    for cand in ([p] if p.is_absolute() else [Path.cwd() / p, REPO / p]):
-        if cand.is_file():
-            return str(cand.resolve())
-    raise ConfigError(f"plant file {file!r} not found (relative paths are tried from the working directory "
-                      f"and from {REPO})")
-
-
 def _flatten(table: dict, where: str, prefix: str = "") -> dict:
     """``{"plants": {"seed": 3}}`` (an unquoted dotted key) as ``{"plants.seed": 3}``."""
     out = {}
@@ -123,11 +113,6 @@ def _flatten(table: dict, where: str, prefix: str = "") -> dict:
         else:
             out[prefix + k] = v
     return out
-
-
-def _plain(obj):
-    """Dataclass -> JSON-shaped dict (tuples become lists)."""
-    return json.loads(json.dumps(dataclasses.asdict(obj)))
 
 
 def _set_key(data: dict, key: str, value, where: str) -> dict:
@@ -147,14 +132,14 @@ def _offline_runs(data: dict, src: str, axes: dict) -> list[RunSpec]:
 
     s = parse_offline(data, src)
     out = []
-    for spec in plant_specs(s):
+    for spec in plant_specs(s.plants):
         if "file" in spec:
             spec = {**spec, "file": str(Path(spec["file"]).resolve())}  # workers may start elsewhere
         for b in (b for b in BUDGET_NAMES if b in s.planner.budgets):
             for m in s.planner.methods:
                 narrowed = dataclasses.replace(s, planner=dataclasses.replace(s.planner, budgets=(b,), methods=(m,)),
                                                run=dataclasses.replace(s.run, workers=1))
-                scenario = _plain(narrowed)
+                scenario = plain(narrowed)
                 # the plant is the spec below; the plant list the base scenario held is not part of this run
                 for k in ("cultivars", "stages", "plants_dir"):
                     scenario["plants"].pop(k)
@@ -170,11 +155,10 @@ def prepare_key(config: dict) -> dict:
     return {"plant": config["plant"], **{k: sc[k] for k in ("plants", "views", "visibility")}}
 
 
-def _mission_run(data: dict, src: str, axes: dict) -> RunSpec:
-    s = parse_mission(data, src)
+def _mission_run(s: MissionScenario, axes: dict) -> RunSpec:
     if s.plant.file:
-        s = dataclasses.replace(s, plant=dataclasses.replace(s.plant, file=resolve_plant_file(s.plant.file)))
-    config = {"kind": "mission", "scenario": _plain(s)}
+        s = dataclasses.replace(s, plant=dataclasses.replace(s.plant, file=str(resolve_plant_file(s.plant.file))))
+    config = {"kind": "mission", "scenario": plain(s)}
     name = Path(s.plant.file).stem if s.plant.file else stage_name(s.plant.cultivar, s.plant.stage)
     # missions of one plant share its leaf meshes (cached on disk): keep them on one worker
     group = config_id({"scenario": {"plant": config["scenario"]["plant"]}})
@@ -183,21 +167,13 @@ def _mission_run(data: dict, src: str, axes: dict) -> RunSpec:
 
 
 def _grid_runs(data: dict, src: str, axes: dict) -> list[RunSpec]:
-    data = dict(data)
-    grid = parse_grid(data.pop("grid", {}), src)
-    out = []
-    for c, k, b, m in itertools.product(grid.cultivars, grid.stages, grid.budgets, grid.methods):
-        d = _set_key(data, "plant.file", "", src)
-        for key, v in (("plant.cultivar", c), ("plant.stage", k), ("planner.budget", b), ("planner.method", m)):
-            d = _set_key(d, key, v, src)
-        out.append(_mission_run(d, src, axes))
-    return out
+    return [_mission_run(s, {**axes, **ax}) for ax, s in parse_grid(data, src).missions()]
 
 
 def load_sweep(path, overrides=()) -> Sweep:
     """Read a sweep file (or a plain scenario, which is a sweep without axes) and expand it into runs."""
-    p = Path(path)
-    data = _read(p)
+    p = resolve_scenario_path(path)
+    data = read_toml(p)
     if data.get("kind") == "sweep":
         unknown = sorted(set(data) - set(SWEEP_KEYS))
         if unknown:
@@ -205,7 +181,7 @@ def load_sweep(path, overrides=()) -> Sweep:
         if not isinstance(data.get("base"), str) or not data["base"]:
             raise ConfigError(f"{p}: a sweep needs base = \"scenario.toml\" (relative to the sweep file)")
         base_path = (p.parent / data["base"]).resolve()
-        base = _read(base_path)
+        base = read_toml(base_path)
         if base.get("kind") == "sweep":
             raise ConfigError(f"{p}: base {data['base']!r} is itself a sweep")
         sets, axes = data.get("set", {}), data.get("axes", {})
@@ -237,7 +213,7 @@ def load_sweep(path, overrides=()) -> Sweep:
         if kind == "offline":
             new = _offline_runs(d, where, ax)
         elif kind == "mission":
-            new = [_mission_run(d, where, ax)]
+            new = [_mission_run(parse_mission(d, where), ax)]
         else:
             new = _grid_runs(d, where, ax)
         for r in new:

@@ -20,6 +20,8 @@ from contextlib import closing, contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
+from leafnbv.errors import LeafnbvError
+
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS runs (
     id TEXT PRIMARY KEY,
@@ -37,7 +39,7 @@ CREATE TABLE IF NOT EXISTS runs (
 """
 
 
-class StoreError(RuntimeError):
+class StoreError(LeafnbvError, RuntimeError):
     """The results store cannot be opened or is not a leafnbv sweep store."""
 
 

@@ -67,12 +67,12 @@ def validate_plant(cloud: PlantCloud, out_dir, intrinsics: Intrinsics = Intrinsi
     model = model.voxel_downsample(voxel) if voxel else model
     leaf_mask = model.leaf_index >= 0
     cands = quarter_cylinder(*model.bounds())
-    frustum = Frustum(2 * np.degrees(np.arctan(intrinsics.width / 2 / intrinsics.fx)),
-                      2 * np.degrees(np.arctan(intrinsics.height / 2 / intrinsics.fy)), intrinsics.near, intrinsics.far)
+    frustum = Frustum(*intrinsics.fov_deg(), intrinsics.near, intrinsics.far)
     key = model.digest()
     rec = None
     if rrd is not None:
         from leafnbv.scenarios.viz import rerun as rl
+        from leafnbv.scenarios.viz.validation_rrd import log_view
 
         rec = rl.open_recording("leafnbv-validate-visibility", rrd)
         rl.log_plant(rec, model.points, model.leaf_index)
@@ -109,7 +109,7 @@ def validate_plant(cloud: PlantCloud, out_dir, intrinsics: Intrinsics = Intrinsi
                 la = agreement(h, r, m)
                 leaf_rows.append({"view": v.index, "leaf": k, **asdict(la)})
             if rec is not None:
-                _log_view(rec, renderer, v, model, h, r, a, ac)
+                log_view(rec, renderer, v, model, h, r, a, ac)
         sweep = []
         for rad in radii:
             hm = HPRVisibility(model.points, rad, frustum, plant_key=key)
@@ -135,35 +135,6 @@ def validate_plant(cloud: PlantCloud, out_dir, intrinsics: Intrinsics = Intrinsi
     if rec is not None:
         rec.disconnect()
     return summary
-
-
-def _log_view(rec, renderer, v, model, hpr, rendered, a, ac) -> None:
-    """One view of the validation recording: agreement-coloured cloud, frustum, depth, scalars."""
-    import rerun as rr
-
-    from leafnbv.scenarios.viz import rerun as rl
-
-    rec.set_time("step", sequence=v.index)
-    cls = np.full(len(model), 3, np.uint16)  # 3: neither
-    h = np.zeros(len(model), bool)
-    r = np.zeros(len(model), bool)
-    h[hpr], r[rendered] = True, True
-    cls[h & r], cls[h & ~r], cls[~h & r] = 0, 1, 2
-    if v.index == 0:
-        rec.log("world/agreement", rr.AnnotationContext([
-            rr.AnnotationInfo(id=0, label="both", color=[60, 180, 75]),
-            rr.AnnotationInfo(id=1, label="HPR only", color=[230, 25, 75]),
-            rr.AnnotationInfo(id=2, label="rendered only", color=[0, 130, 200]),
-            rr.AnnotationInfo(id=3, label="neither", color=[200, 200, 200])]), static=True)
-    rec.log("world/agreement", rr.Points3D(model.points, class_ids=cls, radii=0.0008))
-    k = renderer.intrinsics
-    ent = f"world/candidates/view_{v.index:02d}"
-    rl.log_camera(rec, ent, v.cam_to_world(), k.fx, k.fy, k.width, k.height)
-    rl.log_depth(rec, ent + "/depth", renderer.render_view(v).depth)
-    rl.log_scalar(rec, "metrics/iou", a.iou)
-    rl.log_scalar(rec, "metrics/iou_frustum", ac.iou)
-    rl.log_scalar(rec, "metrics/hpr_precision", a.precision)
-    rl.log_scalar(rec, "metrics/hpr_recall", a.recall)
 
 
 def _planner_effect(model, cands, hpr_sets, rendered) -> list[dict]:

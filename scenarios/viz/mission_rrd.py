@@ -6,7 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from leafnbv.flight.control import quat_to_rot
+from scipy.spatial.transform import Rotation
+
 from leafnbv.scenarios.viz import rerun as rl
 
 
@@ -37,24 +38,25 @@ def log_mission(rec, path: Path | None, spawn: bool = False, every: int = 12) ->
     ref = np.concatenate(rec.reference_path) if rec.reference_path else np.zeros((0, 3))
     r.log("world/reference_path", rr.LineStrips3D([ref], colors=[[255, 200, 0]], radii=0.0008), static=True)
     for log in rec.flight_logs:
+        rots = Rotation.from_quat(log.quat_xyzw).as_matrix() if len(log.t) else []
         for i in range(0, len(log.t), every):
             r.set_time("sim_time", duration=float(log.t[i]))
-            r.log("world/vehicle", rr.Transform3D(translation=log.position[i], mat3x3=quat_to_rot(log.quat_xyzw[i])))
+            r.log("world/vehicle", rr.Transform3D(translation=log.position[i], mat3x3=rots[i]))
             rl.log_scalar(r, "metrics/tracking_error_m", log.tracking_error[i])
     r.log("world/vehicle/body", rr.Boxes3D(half_sizes=[[0.055, 0.055, 0.01]], colors=[[40, 40, 40]]), static=True)
     for (view, frame), row in zip(rec.frames, rec.steps):
-        r.set_time("step", sequence=row["step"])
-        r.set_time("sim_time", duration=float(row["sim_time_s"]))
+        r.set_time("step", sequence=row.step)
+        r.set_time("sim_time", duration=float(row.sim_time_s))
         k = frame.intrinsics
         rl.log_camera(r, "world/camera", frame.cam_to_world, k.fx, k.fy, k.width, k.height, static=False)
         rl.log_depth(r, "world/camera/depth", frame.depth)
         pts, leaf = frame.points_world()
         pts = _thin(pts[leaf >= 0], 0.002)
         # one entity per capture: the viewer shows every capture up to the current time (accumulated)
-        r.log(f"world/observed/capture_{row['step']:02d}", rr.Points3D(pts, radii=0.0008, colors=[[40, 200, 90]]))
-        upto = flown[: int(np.sum([len(p) for p in rec.flown_path[: row["step"] + 1]]))]
+        r.log(f"world/observed/capture_{row.step:02d}", rr.Points3D(pts, radii=0.0008, colors=[[40, 200, 90]]))
+        upto = flown[: int(np.sum([len(p) for p in rec.flown_path[: row.step + 1]]))]
         r.log("world/flown_path", rr.LineStrips3D([upto], colors=[[0, 160, 255]], radii=0.0008))
         for name in ("coverage", "f1", "budget_used", "hpr_render_iou"):
-            if row.get(name) is not None:
-                rl.log_scalar(r, f"metrics/{name}", row[name])
+            if getattr(row, name) is not None:
+                rl.log_scalar(r, f"metrics/{name}", getattr(row, name))
     r.disconnect()

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from leafnbv.errors import LeafnbvError
 from leafnbv.atomicio import atomic_path
 from leafnbv.sim.plant.cloud import LEAF_CLASSES, UNLABELLED, VALID_CLASSES, PlantCloud
 
@@ -27,7 +28,7 @@ MM_PER_M = 1000.0
 XYZ_HEADER = "//X Y Z R G B class instance"
 
 
-class PlantFileError(ValueError):
+class PlantFileError(LeafnbvError, ValueError):
     """A plant file that cannot be used; names the file and, where known, the line."""
 
     def __init__(self, path, message: str, line: int | None = None):

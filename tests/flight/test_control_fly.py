@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from leafnbv.flight.control import GeometricController, Reference, quat_to_rot
+from leafnbv.flight.control import GeometricController, Reference
 from leafnbv.flight.fly import COLLISION, DIVERGED, OK, fly
 from leafnbv.flight.trajectory import Waypoint, plan_chain, plan_leg
 from leafnbv.sim.quadrotor import QuadrotorBody, WindParams, crazyflie, rotor_wrench
@@ -28,7 +28,7 @@ def run_reference(ref_fn, seconds, wind=WindParams(), seed=0):
             ts.append(t)
             ps.append(s.position)
             rs.append(ref.position)
-            q.apply(ctl.command(s, ref), quat_to_rot(s.quat_xyzw), s.velocity, dt)
+            q.apply(ctl.command(s, ref), s.rotation, s.velocity, dt)
             w.pb.stepSimulation(physicsClientId=w.client)
     return np.array(ts), np.array(ps), np.array(rs)
 

@@ -5,7 +5,8 @@ from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[2]
+from leafnbv import SCENARIOS_DIR
+
 SMALL = """kind = "sweep"
 base = "{base}"
 [set]
@@ -20,7 +21,7 @@ base = "{base}"
 
 def write_sweep_file(tmp_path, stages="[1, 2]", voxel=0.004, extra="", name="s.toml") -> Path:
     p = tmp_path / name
-    p.write_text(SMALL.format(base=REPO / "scenarios" / "paper_offline.toml", stages=stages, voxel=voxel, extra=extra))
+    p.write_text(SMALL.format(base=SCENARIOS_DIR / "paper_offline.toml", stages=stages, voxel=voxel, extra=extra))
     return p
 
 

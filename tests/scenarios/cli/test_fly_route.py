@@ -4,26 +4,24 @@ import json
 
 import numpy as np
 
+from leafnbv.flight.routing import min_clearance
 from leafnbv.scenarios.cli.main import main
-from leafnbv.scenarios.cli.fly_route import plan_views
 from leafnbv.scenarios.cli.plant_jobs import BUNDLED_PLANT
+from leafnbv.scenarios.config.mission import MissionScenario
+from leafnbv.scenarios.mission.geometry import mission_geometry
 from leafnbv.scenarios.viz.rerun import entity_rows
-from leafnbv.flight.routing import Obstacle, min_clearance
-from leafnbv.planner.views import quarter_cylinder
-from leafnbv.sim.plant.cloud import PLANT_CLASSES
 from leafnbv.sim.plant.io import read_plant
 
 
 def test_cross_column_leg_is_routed_clear_of_the_plant():
-    model = read_plant(BUNDLED_PLANT).crop_classes(PLANT_CLASSES)
-    cands = quarter_cylinder(*model.bounds())
-    obs = Obstacle.from_points(model.points, cands.centre[:2])
-    plan = plan_views(cands, [3, 19], obs, __import__("leafnbv.sim.quadrotor", fromlist=["x"]).crazyflie())
+    geo = mission_geometry(MissionScenario(), read_plant(BUNDLED_PLANT))
+    plan = geo.route([3, 19])
     path = np.vstack([leg.start.position for leg in plan.legs] + [plan.legs[-1].end.position])
     assert len(plan.legs) > 1  # the 0 deg -> 90 deg chord cuts the plant
-    ends = np.vstack([plan.waypoints[0].position, plan.waypoints[-1].position])
-    assert min_clearance(path, obs) >= min(0.06, 0.95 * obs.tree.query(ends)[0].min()) - 1e-9
-    assert sum(leg.planned_length for leg in plan.legs) > plan.chord_lengths[0]
+    ends = np.vstack([plan.stops[0].position, plan.stops[-1].position])
+    need = min(geo.routing.clearance, 0.95 * geo.obstacle.tree.query(ends)[0].min())
+    assert min_clearance(path, geo.obstacle) >= need - 1e-9
+    assert plan.planned_length > geo.chord(3, 19)
 
 
 def test_fly_route_reports_and_records(tmp_path, capsys):

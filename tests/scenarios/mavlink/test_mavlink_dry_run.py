@@ -10,7 +10,7 @@ REDUCED = ["--set", "views.n_rows=3", "--set", 'planner.budget="B1"', "--set", "
 
 def test_dry_run_flies_the_whole_mission(tmp_path, capsys):
     out = tmp_path / "dry"
-    assert main(["--json", "mavlink", "dry-run", "scenarios/demo.toml", "--out", str(out), "--loss", "0.1", *REDUCED]) == 0
+    assert main(["--json", "mavlink", "dry-run", "demo", "--out", str(out), "--loss", "0.1", *REDUCED]) == 0
     s = json.loads(capsys.readouterr().out.split("\n", 1)[1])
     assert s["uploaded_equals_downloaded"] is True
     assert s["items_reached"] == s["mission_items"] and s["vehicle_status"] == "COMPLETED"
@@ -23,7 +23,7 @@ def test_dry_run_flies_the_whole_mission(tmp_path, capsys):
 
 def test_export_writes_a_wpl(tmp_path, capsys):
     f = tmp_path / "scan.waypoints"
-    assert main(["--json", "mavlink", "export", "scenarios/demo.toml", "-o", str(f), *REDUCED]) == 0
+    assert main(["--json", "mavlink", "export", "demo", "-o", str(f), *REDUCED]) == 0
     s = json.loads(capsys.readouterr().out)
     assert f.read_text().startswith("QGC WPL 110") and s["items"] == len(read_wpl(f))
     assert 10 < s["degE7_step_north_mm"] < 12

@@ -12,12 +12,11 @@ from pathlib import Path
 
 import pytest
 
+from leafnbv import SCENARIOS_DIR
 from leafnbv.scenarios.sweep.executors import ExecutorError, ProcessPool, make_executor
 from leafnbv.scenarios.sweep.driver import run_sweep, sweep_report, sweep_status
 from leafnbv.scenarios.sweep.spec import load_sweep
 from leafnbv.scenarios.sweep.store import Outcome, ResultStore, StoreError
-
-REPO = Path(__file__).resolve().parents[2]
 
 
 def strip_timings(result: dict) -> dict:
@@ -150,7 +149,7 @@ def _default_sigint():
 def _sweep_process(spec, out, cache, workers=1):
     env = {**os.environ, "LEAFNBV_CACHE": str(cache)}
     return subprocess.Popen([sys.executable, "-m", "leafnbv.scenarios.cli", "sweep", str(spec), "--out", str(out),
-                             "--workers", str(workers)], cwd=REPO, env=env, stdout=subprocess.PIPE,
+                             "--workers", str(workers)], cwd=SCENARIOS_DIR.parent, env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, preexec_fn=_default_sigint)
 
 
@@ -280,7 +279,7 @@ def test_cli_sweep_status_and_report(tmp_path, capsys, sweep_file):
 
 def test_a_mission_sweep_runs_and_reports(tmp_path):
     p = tmp_path / "m.toml"
-    p.write_text(f'kind = "sweep"\nbase = "{REPO / "scenarios" / "demo.toml"}"\n[set]\n"views.n_rows" = 3\n'
+    p.write_text(f'kind = "sweep"\nbase = "{SCENARIOS_DIR / "demo.toml"}"\n[set]\n"views.n_rows" = 3\n'
                  '"camera.width" = 160\n"camera.height" = 90\n"planner.budget" = "B1"\n"output.meshes" = false\n'
                  '"output.rrd" = false\n"output.figure" = false\n')
     r = run_sweep(p, tmp_path / "out", "inprocess", progress=False)
@@ -297,7 +296,7 @@ def test_dask_is_imported_only_when_asked_for(tmp_path, monkeypatch, sweep_file)
     code = ("import sys; from leafnbv.scenarios.cli import main; "
             f"assert main(['sweep', {str(sweep_file())!r}, '--out', {str(tmp_path / 'o')!r}, '--workers', '2']) == 0; "
             "assert 'distributed' not in sys.modules and 'dask' not in sys.modules, 'dask was imported'")
-    done = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=300)
+    done = subprocess.run([sys.executable, "-c", code], cwd=SCENARIOS_DIR.parent, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     monkeypatch.setitem(sys.modules, "dask.distributed", None)  # as if the extra were not installed
     with pytest.raises(ExecutorError, match=r"leafnbv\[dask\]"):

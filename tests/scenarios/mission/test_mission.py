@@ -5,18 +5,21 @@ from pathlib import Path
 
 import pytest
 
+from leafnbv import SCENARIOS_DIR
 from leafnbv.scenarios.cli.main import main
-from leafnbv.scenarios.config.offline import ConfigError
-from leafnbv.scenarios.config.mission import load_scenario
-from leafnbv.scenarios.mission.run import compare, run_scenario
+from leafnbv.scenarios.config import ConfigError, load_scenario
+from leafnbv.scenarios.mission.compare import compare
+from leafnbv.scenarios.mission.run import run_scenario
 
-PRESETS = sorted(Path("scenarios").glob("*.toml"))
+PRESETS = sorted(SCENARIOS_DIR.glob("*.toml"))
+DEMO = SCENARIOS_DIR / "demo.toml"
 REDUCED = {
     "mission": ["views.n_rows=3", "camera.width=160", "camera.height=90", "planner.budget=\"B1\"", "output.meshes=false"],
     "offline": ["plants.cultivars=[\"B\"]", "plants.stages=[1]", "plants.voxel=0.004", "planner.budgets=[\"B1\"]",
                 "planner.oracle_time_limit=2.0", "run.workers=1"],
-    "closed_loop_grid": ["grid.cultivars=[\"B\"]", "grid.stages=[1]", "grid.budgets=[\"B1\"]", "grid.methods=[\"rh-cig\"]",
-                         "views.n_rows=3", "camera.width=160", "camera.height=90", "plant.voxel=0.003"],
+    "closed_loop_grid": ["plants.cultivars=[\"B\"]", "plants.stages=[1]", "planner.budgets=[\"B1\"]",
+                         "planner.methods=[\"rh-cig\"]", "views.n_rows=3", "camera.width=160", "camera.height=90",
+                         "plants.voxel=0.003", "run.workers=1"],
 }
 
 
@@ -38,15 +41,17 @@ def test_every_preset_runs_reduced(preset, tmp_path):
             assert (tmp_path / "out" / f).exists(), f
         assert (tmp_path / "out" / "steps.csv").read_text().count("\n") == s["n_views"] + 1
     elif kind == "closed_loop_grid":
-        assert s["missions"] == 1
+        assert s["runs"] == s["done"] == 1
+        assert "COMPLETED" in (tmp_path / "out" / "closed_loop.md").read_text()
     else:
-        assert s["runs"] == 4
+        assert s["runs"] == s["done"] == 4
+        assert "B1_20220513_a" in (tmp_path / "out" / "table_f1.md").read_text()
 
 
 def test_mission_is_deterministic_and_compare_prints_both(tmp_path):
     ov = REDUCED["mission"]
-    a = run_scenario("scenarios/demo.toml", ov + ["output.rrd=false"], tmp_path / "a", progress=False)
-    b = run_scenario("scenarios/demo.toml", ov + ["output.rrd=false"], tmp_path / "b", progress=False)
+    a = run_scenario(DEMO, ov + ["output.rrd=false"], tmp_path / "a", progress=False)
+    b = run_scenario(DEMO, ov + ["output.rrd=false"], tmp_path / "b", progress=False)
     for k in ("views", "flown_tour_m", "f1", "reconstruction_points"):
         assert a[k] == b[k]
     table = compare([tmp_path / "a", tmp_path / "b"])
@@ -67,17 +72,22 @@ def test_crash_mid_mission_leaves_a_valid_partial_summary(tmp_path, monkeypatch)
 
     monkeypatch.setattr(m, "fly", flaky)
     with pytest.raises(RuntimeError, match="simulated crash"):
-        run_scenario("scenarios/demo.toml", REDUCED["mission"] + ["output.rrd=false"], tmp_path, progress=False)
+        run_scenario(DEMO, REDUCED["mission"] + ["output.rrd=false"], tmp_path, progress=False)
     s = json.loads((tmp_path / "summary.json").read_text())
     assert s["partial"] is True and s["status"] == "RUNNING" and s["n_views"] == 2
 
 
 def test_bad_scenario_values_name_the_key(tmp_path, capsys):
-    with pytest.raises(ConfigError, match=r"\[planner\]: 'method' must be one of"):
-        load_scenario("scenarios/demo.toml", ['planner.method="magic"'])
+    with pytest.raises(ConfigError, match=r"\[planner\] method: must be one of 'attention', 'cig', 'rh-cig'"):
+        load_scenario(DEMO, ['planner.method="magic"'])
     with pytest.raises(ConfigError, match=r"\[camera\]: unknown key 'widht'"):
-        load_scenario("scenarios/demo.toml", ["camera.widht=3"])
+        load_scenario(DEMO, ["camera.widht=3"])
     bad = tmp_path / "bad.toml"
     bad.write_text('kind = "mission"\n[plant]\nstage = 40\n')
     assert main(["run", str(bad)]) == 2
-    assert "stage 1..14" in capsys.readouterr().err
+    assert "bad.toml [plant] stage: must be >= 1 and <= 14 (the dataset's 14 scan dates), got 40" in capsys.readouterr().err
+
+
+def test_a_preset_is_found_by_name():
+    kind, s = load_scenario("demo")
+    assert kind == "mission" and s.plant.file.endswith("plant_A2_20220620_a.xyz")

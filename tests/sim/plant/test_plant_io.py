@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from leafnbv.sim.plant.cloud import PlantCloud
 from leafnbv.sim.plant.io import PlantFileError, read_plant, read_ply, read_xyz, write_ply, write_xyz
 
-DATA = Path(__file__).resolve().parent.parent / "data"
+DATA = Path(__file__).resolve().parents[2] / "data"
 
 
 def test_hand_labelled_file_bookkeeping():

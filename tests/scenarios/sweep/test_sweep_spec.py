@@ -5,11 +5,10 @@ from pathlib import Path
 
 import pytest
 
+from leafnbv import SCENARIOS_DIR
 from leafnbv.scenarios.config.offline import ConfigError
 from leafnbv.scenarios.sweep.driver import batches
 from leafnbv.scenarios.sweep.spec import load_sweep, prepare_key
-
-REPO = Path(__file__).resolve().parents[2]
 
 
 def test_axes_expand_into_runs_with_stable_ids(tmp_path, sweep_file):
@@ -26,8 +25,8 @@ def test_axes_expand_into_runs_with_stable_ids(tmp_path, sweep_file):
     dup = load_sweep(sweep_file(extra='[axes]\n"run.workers" = [1, 2]', name="u.toml"))
     assert len(dup.runs) == 8 and dup.duplicates == 8
     # the plain scenario is a sweep without axes and gives the same ids as the sweep built on it
-    assert {r.id for r in load_sweep(REPO / "scenarios" / "paper_offline.toml").runs} == \
-           {r.id for r in load_sweep(REPO / "scenarios" / "sweeps" / "paper.toml").runs}
+    assert {r.id for r in load_sweep(SCENARIOS_DIR / "paper_offline.toml").runs} == \
+           {r.id for r in load_sweep(SCENARIOS_DIR / "sweeps" / "paper.toml").runs}
 
 
 def test_unquoted_dotted_keys_mean_the_same_as_quoted(tmp_path, sweep_file):
@@ -68,12 +67,12 @@ def test_runs_of_one_plant_form_one_batch(tmp_path, sweep_file):
 
 def test_mission_and_grid_bases_expand(tmp_path):
     p = tmp_path / "m.toml"
-    p.write_text(f'kind = "sweep"\nbase = "{REPO / "scenarios" / "demo.toml"}"\n[axes]\nseed = [0, 1, 2]\n'
+    p.write_text(f'kind = "sweep"\nbase = "{SCENARIOS_DIR / "demo.toml"}"\n[axes]\nseed = [0, 1, 2]\n'
                  '"camera.sigma_per_m2" = [0.002, 0.004]\n')
     sw = load_sweep(p)
     assert sw.base_kind == "mission" and len(sw.runs) == 6 and {r.kind for r in sw.runs} == {"mission"}
     assert sorted({r.config["scenario"]["seed"] for r in sw.runs}) == [0, 1, 2]
-    noise = load_sweep(REPO / "scenarios" / "sweeps" / "closed_loop_noise.toml")
+    noise = load_sweep(SCENARIOS_DIR / "sweeps" / "closed_loop_noise.toml")
     assert len(noise.runs) == 28 * 3 * 3 * 3 * 3
 
 

@@ -1,0 +1,186 @@
+"""What each ``leafnbv`` subcommand does with its parsed arguments: call one job, print a short summary.
+
+Every function takes the ``argparse`` namespace and returns a dict of plain
+values (printed as a table, or as JSON with ``--json``) or None.
+"""
+
+from __future__ import annotations
+
+import csv
+import sys
+from pathlib import Path
+
+from leafnbv.errors import LeafnbvError
+
+
+def plant_generate(a) -> dict:
+    from leafnbv.scenarios.cli.plant_jobs import generate
+
+    return generate(a.cultivar, a.stage, a.seed, Path(a.output), a.voxel, a.decimals)
+
+
+def plant_info(a) -> dict:
+    from leafnbv.scenarios.cli.plant_jobs import info
+
+    return info(Path(a.file), occlusion=not a.no_occlusion)
+
+
+def plant_mesh(a) -> dict:
+    from leafnbv.scenarios.cli.plant_jobs import mesh
+    from leafnbv.sim.plant.meshing import MeshParams
+
+    params = MeshParams.paper() if a.paper else MeshParams(depth=a.depth)
+    out = Path(a.out) if a.out else Path(a.file).with_suffix("").with_name(Path(a.file).stem + "_meshes")
+    s = mesh(Path(a.file), out, params, progress=not a.json)
+    print(f"meshed {s['meshed'] + s['fallback']} of {s['leaves']} leaves into {out}/ (meshes.csv, meshes.json, "
+          f"leaf_*.obj)" + (f"; {s['unmeshable']} could not be meshed" if s["unmeshable"] else ""))
+    return {k: v for k, v in s.items() if k != "leaves_detail"}
+
+
+def offline(a) -> dict:
+    from leafnbv.scenarios.config.mission import load_scenario
+    from leafnbv.scenarios.sweep.driver import run_grid
+
+    overrides = list(a.set or [])
+    if a.visibility:
+        overrides.append(f'visibility.model="{a.visibility}"')
+    if a.plants_dir:
+        overrides.append(f"plants.plants_dir={_toml_string(a.plants_dir)}")
+    kind, _ = load_scenario(a.scenario, overrides)
+    if kind != "offline":
+        raise LeafnbvError(f"{a.scenario}: kind = {kind!r}; 'leafnbv offline' runs offline grids (use 'leafnbv run')")
+    r = run_grid(a.scenario, Path(a.out), overrides, progress=not a.json)
+    print(f"{r['done']} of {r['runs']} runs done in {r['out']} (store sweep.sqlite, runs/<id>/); "
+          f"tables and figure in {r['out']}/")
+    return r
+
+
+def validate(a) -> dict:
+    from leafnbv.scenarios.validate.visibility import validate_plant
+    from leafnbv.sim.plant.io import read_plant
+
+    out = Path(a.out or f"runs/validate/{Path(a.plant).stem}")
+    s = validate_plant(read_plant(a.plant), out, hpr_radius=a.radius, tolerance=a.tolerance,
+                       rrd=Path(a.rrd) if a.rrd else None, planner_effect=not a.no_planner, progress=not a.json)
+    if not a.json:
+        print(f"{'view':>4} {'IoU':>6} {'prec':>6} {'recall':>6} {'IoU(frustum)':>12}")
+        with open(out / "views.csv") as fh:
+            for r in csv.DictReader(fh):
+                print(f"{r['view']:>4} {float(r['iou']):6.3f} {float(r['precision']):6.3f} {float(r['recall']):6.3f} "
+                      f"{float(r['iou_frustum']):12.3f}")
+    print(f"wrote {out}/views.csv, leaves.csv, validation.json"
+          + (f"; recording {a.rrd} (open with: rerun {a.rrd})" if a.rrd else ""))
+    return {k: v for k, v in s.items() if k not in ("radius_sweep", "planner_effect", "intrinsics")} | {
+        "radius_sweep": {str(r["radius"]): round(r["mean_iou"], 4) for r in s["radius_sweep"]},
+        "planner_effect": [{k: r[k] for k in ("budget", "same_sequence", "f1_hpr_planned", "f1_render_planned")}
+                           for r in s["planner_effect"]]}
+
+
+def visibility_sweep(a) -> dict:
+    from leafnbv.scenarios.validate.sweep import run_sweep, write_sweep_report
+
+    rows = run_sweep(Path(a.out), tuple(a.cultivars), tuple(a.stages), a.seed, progress=not a.json)
+    return {"plants": len(rows), **write_sweep_report(rows, Path(a.out))}
+
+
+def fly_route(a) -> dict:
+    from leafnbv.scenarios.cli.fly_route import fly_route as fly, with_plant_file
+    from leafnbv.scenarios.config.mission import load_scenario
+    from leafnbv.sim.plant.io import read_plant
+
+    try:
+        views = [int(x) for x in a.views.split(",") if x.strip()]
+    except ValueError:
+        raise LeafnbvError(f"--views must be comma-separated view indices, got {a.views!r}") from None
+    kind, scenario = load_scenario(a.scenario, a.set or [])
+    if kind != "mission":
+        raise LeafnbvError(f"{a.scenario}: fly-route takes its candidates and vehicle from a mission scenario, "
+                           f"not a {kind} one")
+    summary, _ = fly(read_plant(a.plant), views, with_plant_file(scenario, a.plant), rrd=Path(a.rrd) if a.rrd else None)
+    if not a.json:
+        print(f"{'from':>4} {'to':>4} {'chord m':>8} {'planned m':>9} {'flown m':>8} {'max err mm':>10}")
+        for r in summary["per_view"]:
+            print(f"{r['from']:>4} {r['to']:>4} {r['chord_m']:8.3f} {r['planned_m']:9.3f} {r['flown_m']:8.3f} "
+                  f"{1e3 * r['max_tracking_error_m']:10.1f}")
+        if a.rrd:
+            print(f"Rerun recording: {a.rrd} (open with: rerun {a.rrd})")
+    return summary if a.json else {k: v for k, v in summary.items() if k != "per_view"}
+
+
+def run(a) -> dict:
+    from leafnbv.scenarios.mission.run import run_scenario
+
+    out = Path(a.out or f"runs/{Path(a.scenario).stem}")
+    s = run_scenario(a.scenario, a.set or [], out, rrd=a.rrd, spawn=a.spawn, progress=not a.json)
+    if "n_views" not in s:  # a grid
+        print(f"{s['done']} of {s['runs']} runs done in {s['out']}; tables in {s['out']}/")
+        return s
+    print(f"{s['status']}: {s['n_views']} views, flown {s['flown_tour_m']:.3f} m of {s['budget_m']:.3f} m "
+          f"({s['budget_used_pct']:.1f} %), F1 {100 * (s['f1'] or 0):.2f} %")
+    print(f"outputs in {out}/ (summary.json, steps.csv, reconstruction.ply, meshes/, mission.png"
+          + (", mission.rrd)" if (out / "mission.rrd").exists() else ")"))
+    if (out / "mission.rrd").exists():
+        print(f"Rerun recording: {out}/mission.rrd  (open it with: rerun {out}/mission.rrd)")
+    return {k: s[k] for k in ("status", "detail", "plant", "n_views", "views", "budget_m", "chord_total_m",
+                              "planned_total_m", "flown_tour_m", "budget_used_pct", "f1", "timings_s")}
+
+
+def compare(a) -> None:
+    from leafnbv.scenarios.mission.compare import compare as table
+
+    print(table(a.runs))
+
+
+def sweep(a) -> dict:
+    from leafnbv.scenarios.sweep.driver import run_sweep, sweep_status
+
+    if len(a.target) == 2 and a.target[0] == "status":
+        return sweep_status(a.target[1], a.out, a.set or [])
+    if len(a.target) != 1 or a.target[0] == "status":
+        raise LeafnbvError("use: leafnbv sweep SPEC [options]  or  leafnbv sweep status SPEC")
+    r = run_sweep(a.target[0], a.out, a.executor, a.workers, a.scheduler, a.retry_failed, a.set or [],
+                  progress=not a.json)
+    if r["pending"] or r["failed"]:
+        print(f"{r['done']} of {r['runs']} runs done, {r['failed']} failed, {r['pending']} pending"
+              + (" (run again with --retry-failed to retry the failures)" if r["failed"] else ""), file=sys.stderr)
+    return r
+
+
+def report(a) -> dict:
+    from leafnbv.scenarios.sweep.driver import sweep_report
+
+    return sweep_report(a.spec, a.out, a.set or [])
+
+
+def mavlink_export(a) -> dict:
+    from leafnbv.scenarios.mavlink.scan import export
+
+    return export(a.scenario, Path(a.output), a.frame, overrides=a.set or [])
+
+
+def mavlink_dry_run(a) -> dict:
+    from leafnbv.flight.mavlink.faults import Faults
+    from leafnbv.scenarios.mavlink.dry_run import dry_run
+
+    out = Path(a.out or f"runs/dry_run_{Path(a.scenario).stem}")
+    s = dry_run(a.scenario, out, a.connect, Faults(loss=a.loss, duplicate=a.duplicate, reorder=a.reorder),
+                overrides=a.set or [])
+    print(f"dry-run: {s['items_reached']}/{s['mission_items']} items reached, {s['captures_made'] or s['captures_reported']} "
+          f"captures; planned {s['planned_path_m']:.3f} m, flown {s['flown_path_telemetry_m']:.3f} m (telemetry); "
+          f"tlog {s['tlog']}")
+    return s
+
+
+def demo(a) -> dict:
+    from leafnbv.scenarios.cli.plant_jobs import demo as plant_demo
+
+    s = plant_demo(Path(a.out))
+    print(f"outputs in {a.out}/ (summary.json, meshes/, validation/)")
+    print(f"Rerun recording: {a.out}/validation.rrd  (open it with: rerun {a.out}/validation.rrd)")
+    return s
+
+
+def _toml_string(text: str) -> str:
+    import json
+
+    return json.dumps(str(text))  # a JSON string literal is a valid TOML basic string

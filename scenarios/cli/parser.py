@@ -1,0 +1,128 @@
+"""The ``leafnbv`` command's arguments: one subparser per job in :mod:`~leafnbv.scenarios.cli.commands`."""
+
+from __future__ import annotations
+
+import argparse
+
+from leafnbv import __version__
+from leafnbv.scenarios.cli import commands
+from leafnbv.sim.plant.stages import N_STAGES
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="leafnbv", description="Plan, fly and validate UAV next-best-view scans of plants.")
+    p.add_argument("--version", action="version", version=f"leafnbv {__version__}")
+    p.add_argument("--json", action="store_true", help="print results as JSON instead of a table")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    plant = sub.add_parser("plant", help="generate, inspect and mesh plant clouds").add_subparsers(dest="plant_cmd", required=True)
+    g = plant.add_parser("generate", help="generate a labelled strawberry plant (LAST-Straw format)")
+    g.add_argument("--cultivar", choices=["A", "B"], default="A", help="A: like A2 (fewer, larger leaves); B: like B1")
+    g.add_argument("--stage", type=int, choices=range(1, N_STAGES + 1), metavar=f"1..{N_STAGES}", default=7)
+    g.add_argument("--seed", type=int, default=0)
+    g.add_argument("--voxel", type=float, default=None, help="downsample to this voxel size, metres")
+    g.add_argument("--decimals", type=int, default=6, help="digits after the millimetre point in .xyz (default 6)")
+    g.add_argument("-o", "--output", required=True, help="output file (.xyz millimetres, or .ply)")
+    g.set_defaults(func=commands.plant_generate)
+
+    i = plant.add_parser("info", help="points, classes, leaves, extent and an occlusion estimate")
+    i.add_argument("file")
+    i.add_argument("--no-occlusion", action="store_true", help="skip the (slower) HPR occlusion estimate")
+    i.set_defaults(func=commands.plant_info)
+
+    m = plant.add_parser("mesh", help="Poisson mesh per leaf: OBJ files and a summary")
+    m.add_argument("file")
+    m.add_argument("-o", "--out", default=None, help="output folder (default: FILE_meshes/)")
+    m.add_argument("--depth", type=int, default=9, help="Poisson depth (default 9)")
+    m.add_argument("--paper", action="store_true", help="the paper's metric setting: 5 %% density filter, no trim")
+    m.set_defaults(func=commands.plant_mesh)
+
+    o = sub.add_parser("offline", help="the paper's offline experiments: plants x budgets x methods")
+    o.add_argument("scenario", help="scenario TOML, e.g. scenarios/paper.toml")
+    o.add_argument("--out", default="runs/offline", help="output folder (a results store); a rerun resumes, "
+                   "redoing only runs whose configuration changed")
+    o.add_argument("--plants-dir", default=None, help="run the real LAST-Straw files in this folder")
+    o.add_argument("--visibility", choices=["hpr", "render"], default=None,
+                   help="visibility model the planner predicts with (default: the scenario's, hpr)")
+    o.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE", help="override a scenario value")
+    o.set_defaults(func=commands.offline)
+
+    v = sub.add_parser("validate-visibility", help="HPR against the rendered depth camera, per view and leaf")
+    v.add_argument("plant", help="plant file (.xyz or .ply)")
+    v.add_argument("--out", default=None, help="output folder (default runs/validate/PLANT)")
+    v.add_argument("--rrd", default=None, help="write a Rerun recording here")
+    v.add_argument("--radius", type=float, default=50.0, help="HPR radius, metres (the paper's 50)")
+    v.add_argument("--tolerance", type=float, default=0.004, help="depth agreement tolerance, metres")
+    v.add_argument("--no-planner", action="store_true", help="skip the planner-effect comparison")
+    v.set_defaults(func=commands.validate)
+
+    vs = sub.add_parser("visibility-sweep", help="validate-visibility over cultivars and stages: table and plot")
+    vs.add_argument("--out", default="runs/visibility_sweep")
+    vs.add_argument("--cultivars", nargs="+", default=["A", "B"], choices=["A", "B"])
+    vs.add_argument("--stages", nargs="+", type=int, default=list(range(1, 15)))
+    vs.add_argument("--seed", type=int, default=0)
+    vs.set_defaults(func=commands.visibility_sweep)
+
+    f = sub.add_parser("fly-route", help="fly a route of candidate views in pybullet: planned vs flown length")
+    f.add_argument("plant", help="plant file (.xyz or .ply)")
+    f.add_argument("--views", required=True, help="comma-separated candidate view indices, e.g. 0,5,9")
+    f.add_argument("--rrd", default=None, help="write a Rerun recording of the flight here")
+    f.add_argument("--scenario", default="demo", help="mission scenario whose candidates, vehicle and routing are flown "
+                   "(default: the demo preset)")
+    f.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE", help="override a scenario value")
+    f.set_defaults(func=commands.fly_route)
+
+    r = sub.add_parser("run", help="run a scenario: a closed-loop mission, a closed-loop grid or the offline grid")
+    r.add_argument("scenario", help="scenario TOML, e.g. scenarios/demo.toml")
+    r.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE", help="override a scenario value")
+    r.add_argument("--out", default=None, help="output folder (default runs/SCENARIO)")
+    r.add_argument("--rrd", action=argparse.BooleanOptionalAction, default=None, help="write mission.rrd (default: the scenario's)")
+    r.add_argument("--spawn", action="store_true", help="open the Rerun viewer instead of writing a file")
+    r.set_defaults(func=commands.run)
+
+    cmp_ = sub.add_parser("compare", help="side-by-side table of run folders")
+    cmp_.add_argument("runs", nargs="+", help="run folders holding summary.json")
+    cmp_.set_defaults(func=commands.compare)
+
+    sw = sub.add_parser("sweep", help="run a sweep (scenario + axes) on processes or a Dask cluster; resumable",
+                        description="leafnbv sweep SPEC runs (or resumes) a sweep; leafnbv sweep status SPEC counts "
+                                    "done / failed / pending runs in its store.")
+    sw.add_argument("target", nargs="+", metavar="[status] SPEC", help="a sweep TOML (or any scenario TOML)")
+    sw.add_argument("--out", default=None, help="sweep folder: sweep.sqlite and runs/<id>/ (default runs/SPEC)")
+    sw.add_argument("--executor", choices=["auto", "inprocess", "process", "dask"], default="auto",
+                    help="auto: dask with --scheduler, else a process pool (in-process with --workers 1)")
+    sw.add_argument("--workers", type=int, default=2, help="processes, or LocalCluster workers (default 2)")
+    sw.add_argument("--scheduler", default=None, help="a Dask scheduler, e.g. tcp://host:8786 (needs leafnbv[dask])")
+    sw.add_argument("--retry-failed", action="store_true", help="run the runs that failed before again")
+    sw.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE", help="override a base scenario value")
+    sw.set_defaults(func=commands.sweep)
+
+    rp = sub.add_parser("report", help="paper-style tables, F1 figure and a CSV of a sweep, from its store")
+    rp.add_argument("spec", help="the sweep TOML")
+    rp.add_argument("--out", default=None, help="sweep folder (default runs/SPEC)")
+    rp.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE")
+    rp.set_defaults(func=commands.report)
+
+    mv = sub.add_parser("mavlink", help="MAVLink: export a planned scan, dry-run it against a (simulated) vehicle")
+    mvs = mv.add_subparsers(dest="mavlink_cmd", required=True)
+    ex = mvs.add_parser("export", help="write the scenario's planned scan as a QGC WPL 110 mission")
+    ex.add_argument("scenario")
+    ex.add_argument("-o", "--output", required=True, help="mission file (.waypoints)")
+    ex.add_argument("--frame", choices=["global", "local"], default="global")
+    ex.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE")
+    ex.set_defaults(func=commands.mavlink_export)
+    dr = mvs.add_parser("dry-run", help="upload, verify, arm and fly the scan over MAVLink")
+    dr.add_argument("scenario")
+    dr.add_argument("--connect", default=None, help="an external SITL, e.g. udpin:127.0.0.1:14550 (default: start "
+                    "the simulated vehicle)")
+    dr.add_argument("--loss", type=float, default=0.0, help="drop this fraction of packets each way")
+    dr.add_argument("--duplicate", type=float, default=0.0)
+    dr.add_argument("--reorder", type=float, default=0.0)
+    dr.add_argument("--out", default=None)
+    dr.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE")
+    dr.set_defaults(func=commands.mavlink_dry_run)
+
+    d = sub.add_parser("demo", help="plant-layer demo: describe, mesh and validate the bundled plant")
+    d.add_argument("--out", default="runs/demo")
+    d.set_defaults(func=commands.demo)
+    return p

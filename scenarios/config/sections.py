@@ -1,0 +1,97 @@
+"""Sections that several kinds of scenario share, under one name each.
+
+``[plants]`` (a set of plants, for grids) and ``[plant]`` (one), ``[views]``
+(the candidate cylinder, :class:`~leafnbv.planner.views.CylinderParams`),
+``[visibility]`` (what the planner predicts each view sees), ``[metrics]``
+and ``[run]``.  Offline runs, missions and closed-loop grids read the same
+keys here; what differs lives in their own modules.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from typing import Annotated, Literal
+
+from leafnbv.planner.hpr import PAPER_RADIUS
+from leafnbv.scenarios.config.schema import Range, positive
+
+Cultivar = Literal["A", "B"]
+"""Generator presets: A like LAST-Straw plant A2 (Katrina), B like B1 (Zara)."""
+Stage = Annotated[int, Range(ge=1, le=14, why="the dataset's 14 scan dates")]
+Voxel = Annotated[float, Range(ge=0, le=0.05, why="metres; 0 keeps every point")]
+
+
+@dataclass(frozen=True)
+class PlantsSection:
+    """A set of plants (offline and closed-loop grids): generated cultivars x stages, or every file of a folder."""
+
+    cultivars: tuple[Cultivar, ...] = ("A", "B")
+    """Generator presets to run ("A" like A2, "B" like B1)."""
+    stages: tuple[Stage, ...] = tuple(range(1, 15))
+    seed: Annotated[int, Range(ge=0)] = 0
+    """Generator seed."""
+    voxel: Voxel = 0.0015
+    """Downsampling voxel of the planner's model, metres (0 = none); 1.5 mm gives ~50-120 k points."""
+    plants_dir: str = ""
+    """If set, every .xyz/.ply in this folder instead of generated plants."""
+
+    def __post_init__(self):
+        if not self.plants_dir and not (self.cultivars and self.stages):
+            raise ValueError("cultivars and stages must not be empty (or give plants_dir)")
+
+
+@dataclass(frozen=True)
+class PlantSection:
+    """One plant: a file, or generated from (cultivar, stage, seed)."""
+
+    file: str = ""
+    """A plant file (.xyz/.ply); relative paths are tried from the working directory, then from the
+    package root (the repository root in a checkout). Empty: generate one."""
+    cultivar: Cultivar = "A"
+    stage: Stage = 7
+    seed: Annotated[int, Range(ge=0)] = 0
+    """Generator seed (generated plants only)."""
+    voxel: Voxel = 0.0015
+    """Downsampling voxel of the planner's model, metres (0 = none)."""
+
+
+@dataclass(frozen=True)
+class VisibilitySection:
+    """How the planner predicts what a candidate view sees."""
+
+    model: Literal["hpr", "render"] = "hpr"
+    """"hpr" (the paper's hidden point removal) or "render" (the simulated depth camera)."""
+    radius: Annotated[float, positive("metres; the paper's is 50")] = PAPER_RADIUS
+    """HPR radius, metres."""
+    frustum: bool = False
+    """Cull to the camera frustum before HPR (off in the paper)."""
+    tolerance: Annotated[float, positive("metres", le=0.05)] = 0.004
+    """Rendered visibility: depth agreement that still counts as seen, metres."""
+
+
+@dataclass(frozen=True)
+class MetricsSection:
+    """How reconstructions are scored."""
+
+    f1_tolerance: Annotated[float, positive("metres; the paper gives none", le=0.05)] = 0.002
+    """Distance under which a point counts in F1, metres; F1 is also reported at 1, 2 and 5 mm."""
+    surface: bool = False
+    """Per-leaf Poisson surface metrics (HD, NC, RMS, area; slow: seconds per leaf)."""
+
+
+def _cpus() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+@dataclass(frozen=True)
+class RunSection:
+    """How a grid is computed."""
+
+    workers: Annotated[int, Range(ge=1)] = field(default_factory=lambda: min(2, _cpus()))
+    """Processes (default 2, at most the processors this machine has); runs of one plant stay on one worker."""
+
+    def __post_init__(self):
+        if self.workers > _cpus():
+            raise ValueError(f"workers = {self.workers}, but this machine has {_cpus()} processors "
+                             f"(use at most {_cpus()}; a Dask cluster takes --scheduler)")
