@@ -12,37 +12,32 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Annotated
 
-from leafnbv.planner.methods import POLICY_METHODS, PolicyMethod, Scoring
+from leafnbv.planner.methods import POLICY_METHODS, PolicyMethod
 from leafnbv.planner.views import BUDGET_NAMES, BudgetName, CylinderParams
 from leafnbv.scenarios.config.offline import parse_offline
 from leafnbv.scenarios.config.paths import resolve_scenario_path
 from leafnbv.scenarios.config.schema import ConfigError, Range, apply_overrides, parse_scenario, positive, read_toml
-from leafnbv.scenarios.config.sections import (MetricsSection, PlantSection, PlantsSection, RunSection,
-                                               VisibilitySection)
-
-Window = Annotated[int, Range(ge=1, le=6, why="the receding horizon scores up to M^w sequences")]
-ReserveMargin = Annotated[float, Range(ge=0, le=2)]
-
+from leafnbv.scenarios.config.sections import (MetricsSection, PlannerSettings, PlantSection, PlantsSection,
+                                               RunSection, VisibilitySection)
 
 @dataclass(frozen=True)
-class MissionPlannerSection:
-    method: PolicyMethod = "rh-cig"
-    """"attention" (greedy count), "cig" (greedy CIG) or "rh-cig"."""
-    budget: BudgetName = "B2"
-    window: Window = 3
-    scoring: Scoring = "paper"
-    reserve_margin: ReserveMargin = 0.15
+class FlownPlannerSettings(PlannerSettings):
+    reserve_margin: Annotated[float, Range(ge=0, le=2)] = 0.15
     """Travel costs (routed lengths) are inflated by this fraction when checking that
     the flight home stays affordable; the flown length is what is charged."""
 
 
 @dataclass(frozen=True)
-class GridPlannerSection:
+class MissionPlannerSection(FlownPlannerSettings):
+    method: PolicyMethod = "rh-cig"
+    """"attention" (greedy count), "cig" (greedy CIG) or "rh-cig"."""
+    budget: BudgetName = "B2"
+
+
+@dataclass(frozen=True)
+class GridPlannerSection(FlownPlannerSettings):
     budgets: tuple[BudgetName, ...] = BUDGET_NAMES
     methods: tuple[PolicyMethod, ...] = POLICY_METHODS
-    window: Window = 3
-    scoring: Scoring = "paper"
-    reserve_margin: ReserveMargin = 0.15
 
     def __post_init__(self):
         if not self.budgets or not self.methods:
@@ -154,7 +149,8 @@ class ClosedLoopGrid:
         for name, plant in self.plant_sections():
             for b in g.budgets:
                 for m in g.methods:
-                    planner = MissionPlannerSection(m, b, g.window, g.scoring, g.reserve_margin)
+                    planner = MissionPlannerSection(window=g.window, scoring=g.scoring,
+                                                    reserve_margin=g.reserve_margin, method=m, budget=b)
                     out.append(({"plant": name, "budget": b, "method": m},
                                 MissionScenario(plant=plant, planner=planner, **shared)))
         return out

@@ -10,25 +10,22 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Annotated
 
-from leafnbv.planner.methods import METHODS, Method, Scoring
+from leafnbv.planner.methods import METHODS, Method
 from leafnbv.planner.views import BUDGET_NAMES, BudgetName, CylinderParams
-from leafnbv.scenarios.config.schema import ConfigError, Range, apply_overrides, parse_scenario, positive, read_toml
-from leafnbv.scenarios.config.sections import MetricsSection, PlantsSection, RunSection, VisibilitySection
+from leafnbv.scenarios.config.schema import ConfigError, apply_overrides, parse_scenario, positive, read_toml
+from leafnbv.scenarios.config.sections import (MetricsSection, PlannerSettings, PlantsSection, RunSection,
+                                               VisibilitySection)
 
 __all__ = ["ConfigError", "OfflinePlannerSection", "OfflineScenario", "load_offline", "parse_offline"]
 
 
 @dataclass(frozen=True)
-class OfflinePlannerSection:
+class OfflinePlannerSection(PlannerSettings):
     """The planner settings of an offline grid."""
 
     budgets: tuple[BudgetName, ...] = BUDGET_NAMES
     """B1 = circumference at the cylinder radius, B2 = 2 B1, B3 = 3 B1."""
     methods: tuple[Method, ...] = METHODS
-    window: Annotated[int, Range(ge=1, le=6, why="the receding horizon scores up to M^w sequences")] = 3
-    """Receding-horizon window w."""
-    scoring: Scoring = "paper"
-    """"paper" (each view against O_t) or "sequential"."""
     oracle_time_limit: Annotated[float, positive("seconds", le=86400)] = 30.0
     """Seconds per oracle solve."""
 

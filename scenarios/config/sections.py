@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from typing import Annotated, Literal
 
 from leafnbv.planner.hpr import PAPER_RADIUS
+from leafnbv.planner.methods import Scoring
 from leafnbv.scenarios.config.schema import Range, positive
 
 Cultivar = Literal["A", "B"]
@@ -54,6 +55,16 @@ class PlantSection:
     """Generator seed (generated plants only)."""
     voxel: Voxel = 0.0015
     """Downsampling voxel of the planner's model, metres (0 = none)."""
+
+
+@dataclass(frozen=True)
+class PlannerSettings:
+    """What every ``[planner]`` section holds, whatever it plans for."""
+
+    window: Annotated[int, Range(ge=1, le=6, why="the receding horizon scores up to M^w sequences")] = 3
+    """Receding-horizon window w."""
+    scoring: Scoring = "paper"
+    """"paper" (each view against O_t) or "sequential"."""
 
 
 @dataclass(frozen=True)
