@@ -14,9 +14,20 @@ from leafnbv.errors import LeafnbvError
 
 
 def plant_generate(a) -> dict:
-    from leafnbv.scenarios.cli.plant_jobs import generate
+    from dataclasses import replace
 
-    return generate(a.cultivar, a.stage, a.seed, Path(a.output), a.voxel, a.decimals)
+    from leafnbv.scenarios.cli.plant_jobs import generate
+    from leafnbv.sim.plant.scan import SCAN_LIKE, ScanArtifacts
+
+    art = SCAN_LIKE if a.scan else ScanArtifacts()
+    if a.holes is not None:
+        art = replace(art, scanner_views=a.holes)
+    if a.background is not None:
+        art = replace(art, background_points=a.background)
+    if a.scramble_ids:
+        art = replace(art, scramble_ids=True)
+    return generate(a.cultivar, a.stage, a.seed, Path(a.output), a.voxel, a.decimals, setting=a.setting,
+                    scan_density=a.scan, artifacts=art)
 
 
 def plant_info(a) -> dict:

@@ -20,6 +20,13 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--cultivar", choices=["A", "B"], default="A", help="A: like A2 (fewer, larger leaves); B: like B1")
     g.add_argument("--stage", type=int, choices=range(1, N_STAGES + 1), metavar=f"1..{N_STAGES}", default=7)
     g.add_argument("--seed", type=int, default=0)
+    g.add_argument("--setting", choices=["pot", "table", "field"], default="pot",
+                   help="pot: in a pot on a table (the dataset's); table: crown on a bare table; field: crown on the soil")
+    g.add_argument("--scan", action="store_true", help="as the real scanner leaves it: the dataset's density (~1.2 M "
+                   "points), holes from 4 scanner positions, background points, annotators' instance ids")
+    g.add_argument("--holes", type=int, default=None, metavar="N", help="drop what none of N scanner positions sees")
+    g.add_argument("--background", type=int, default=None, metavar="N", help="add N background (class 6) points")
+    g.add_argument("--scramble-ids", action="store_true", help="instance ids with gaps, out of order")
     g.add_argument("--voxel", type=float, default=None, help="downsample to this voxel size, metres")
     g.add_argument("--decimals", type=int, default=6, help="digits after the millimetre point in .xyz (default 6)")
     g.add_argument("-o", "--output", required=True, help="output file (.xyz millimetres, or .ply)")

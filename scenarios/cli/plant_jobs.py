@@ -17,24 +17,29 @@ from leafnbv.scenarios.report.plant import describe, occlusion_estimate
 from leafnbv.atomicio import write_csv_atomic, write_json_atomic
 from leafnbv.sim.plant.meshing import MeshParams, mesh_plant, write_obj
 from leafnbv.sim.plant.cloud import PlantCloud
-from leafnbv.sim.plant.generator import generate_plant
+from leafnbv.sim.plant.generator import GenParams, generate_plant
+from leafnbv.sim.plant.scan import ScanArtifacts, apply_artifacts
 from leafnbv.sim.plant.io import read_plant, write_plant, write_xyz
 
 #: The bundled default plant (generated, cultivar A, stage 7, seed 0, 2 mm voxels).
 BUNDLED_PLANT = ASSETS_DIR / "plant_A2_20220620_a.xyz"
 
 
-def generate(cultivar: str, stage: int, seed: int, out: Path, voxel: float | None = None, decimals: int = 6) -> dict:
-    """Generate a plant and write it (``.xyz`` LAST-Straw millimetres, or ``.ply``)."""
+def generate(cultivar: str, stage: int, seed: int, out: Path, voxel: float | None = None, decimals: int = 6,
+             setting: str = "pot", scan_density: bool = False, artifacts: ScanArtifacts = ScanArtifacts()) -> dict:
+    """Generate a plant and write it (``.xyz`` LAST-Straw millimetres, or ``.ply``); ``scan_density`` and
+    ``artifacts`` make it look like a raw scan (:mod:`leafnbv.sim.plant.scan`)."""
     t0 = time.perf_counter()
-    plant = generate_plant(cultivar, stage, seed)
-    cloud = plant.cloud.voxel_downsample(voxel) if voxel else plant.cloud
+    params = GenParams.scan_density(setting) if scan_density else GenParams(setting=setting)
+    plant = generate_plant(cultivar, stage, seed, params)
+    cloud = apply_artifacts(plant.cloud, artifacts, np.random.default_rng([seed, 7]))
+    cloud = cloud.voxel_downsample(voxel) if voxel else cloud
     if Path(out).suffix.lower() == ".ply":
         write_plant(cloud, out)
     else:
         write_xyz(cloud, out, decimals=decimals)
     return {
-        "file": str(out), "name": cloud.name, "points": len(cloud), "leaves": cloud.n_leaves,
+        "file": str(out), "name": cloud.name, "setting": setting, "points": len(cloud), "leaves": cloud.n_leaves,
         "leaf_area_cm2": round(plant.total_leaf_area_m2 * 1e4, 1),
         "target_leaf_area_cm2": round(plant.spec.leaf_area_m2 * 1e4, 1),
         "figures": "published" if plant.spec.published else "interpolated",

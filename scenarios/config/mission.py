@@ -136,8 +136,8 @@ class ClosedLoopGrid:
             if "file" in spec:
                 out.append((spec["name"], PlantSection(file=spec["file"], voxel=self.plants.voxel)))
             else:
-                out.append((spec["name"], PlantSection(cultivar=spec["cultivar"], stage=spec["stage"],
-                                                       seed=self.plants.seed, voxel=self.plants.voxel)))
+                out.append((spec["name"], PlantSection(cultivar=spec["cultivar"], stage=spec["stage"], seed=spec["seed"],
+                                                       setting=spec["setting"], voxel=self.plants.voxel)))
         return out
 
     def missions(self) -> list[tuple[dict, MissionScenario]]:

@@ -21,6 +21,8 @@ Cultivar = Literal["A", "B"]
 """Generator presets: A like LAST-Straw plant A2 (Katrina), B like B1 (Zara)."""
 Stage = Annotated[int, Range(ge=1, le=14, why="the dataset's 14 scan dates")]
 Voxel = Annotated[float, Range(ge=0, le=0.05, why="metres; 0 keeps every point")]
+Setting = Literal["pot", "table", "field"]
+"""Where a generated plant stands: in a pot on a table (the dataset's), on a bare table, on the soil."""
 
 
 @dataclass(frozen=True)
@@ -32,6 +34,8 @@ class PlantsSection:
     stages: tuple[Stage, ...] = tuple(range(1, 15))
     seed: Annotated[int, Range(ge=0)] = 0
     """Generator seed."""
+    setting: Setting = "pot"
+    """Where generated plants stand: "pot" (the dataset's), "table" or "field"."""
     voxel: Voxel = 0.0015
     """Downsampling voxel of the planner's model, metres (0 = none); 1.5 mm gives ~50-120 k points."""
     plants_dir: str = ""
@@ -53,6 +57,8 @@ class PlantSection:
     stage: Stage = 7
     seed: Annotated[int, Range(ge=0)] = 0
     """Generator seed (generated plants only)."""
+    setting: Setting = "pot"
+    """Where a generated plant stands: "pot" (the dataset's), "table" or "field"."""
     voxel: Voxel = 0.0015
     """Downsampling voxel of the planner's model, metres (0 = none)."""
 

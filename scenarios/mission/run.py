@@ -16,9 +16,9 @@ def load_cloud(plant: PlantSection) -> PlantCloud:
         from leafnbv.sim.plant.io import read_plant
 
         return read_plant(resolve_plant_file(plant.file))
-    from leafnbv.sim.plant.generator import generate_plant
+    from leafnbv.sim.plant.generator import GenParams, generate_plant
 
-    return generate_plant(plant.cultivar, plant.stage, plant.seed).cloud
+    return generate_plant(plant.cultivar, plant.stage, plant.seed, GenParams(setting=plant.setting)).cloud
 
 
 def run_one(s: MissionScenario, out: Path, rrd: bool | None = None, spawn: bool = False, progress: bool = True) -> dict:

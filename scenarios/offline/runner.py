@@ -48,7 +48,8 @@ def plant_specs(plants: PlantsSection) -> list[dict]:
         return [{"file": str(f.resolve()), "name": f.stem} for f in files]
     from leafnbv.sim.plant.stages import stage_name
 
-    return [{"cultivar": c, "stage": k, "seed": plants.seed, "name": stage_name(c, k)}
+    suffix = "" if plants.setting == "pot" else f"_{plants.setting}"
+    return [{"cultivar": c, "stage": k, "seed": plants.seed, "setting": plants.setting, "name": stage_name(c, k) + suffix}
             for c in plants.cultivars for k in plants.stages]
 
 
@@ -58,9 +59,9 @@ def load_cloud(spec: dict) -> PlantCloud:
         from leafnbv.sim.plant.io import read_plant
 
         return read_plant(spec["file"])
-    from leafnbv.sim.plant.generator import generate_plant
+    from leafnbv.sim.plant.generator import GenParams, generate_plant
 
-    return generate_plant(spec["cultivar"], spec["stage"], spec["seed"]).cloud
+    return generate_plant(spec["cultivar"], spec["stage"], spec["seed"], GenParams(setting=spec.get("setting", "pot"))).cloud
 
 
 def model_of(cloud: PlantCloud, voxel: float) -> PlantCloud:

@@ -95,7 +95,8 @@ def _identity(config: dict) -> dict:
     c = json.loads(json.dumps(config))
     if "plant" in c and "file" in c["plant"]:  # offline
         c["plant"] = {"name": c["plant"]["name"], "sha256": file_digest(c["plant"]["file"])}
-        c.get("scenario", c)["plants"].pop("seed", None)  # a run's config, or a prepared plant's key
+        for k in ("seed", "setting"):  # a run's config, or a prepared plant's key
+            c.get("scenario", c)["plants"].pop(k, None)
     plant = c.get("scenario", {}).get("plant")
     if plant and plant.get("file"):  # mission
         c["scenario"]["plant"] = {"sha256": file_digest(plant["file"]), "voxel": plant["voxel"]}
@@ -159,7 +160,8 @@ def _mission_run(s: MissionScenario, axes: dict) -> RunSpec:
     if s.plant.file:
         s = dataclasses.replace(s, plant=dataclasses.replace(s.plant, file=str(resolve_plant_file(s.plant.file))))
     config = {"kind": "mission", "scenario": plain(s)}
-    name = Path(s.plant.file).stem if s.plant.file else stage_name(s.plant.cultivar, s.plant.stage)
+    name = Path(s.plant.file).stem if s.plant.file else (
+        stage_name(s.plant.cultivar, s.plant.stage) + ("" if s.plant.setting == "pot" else f"_{s.plant.setting}"))
     # missions of one plant share its leaf meshes (cached on disk): keep them on one worker
     group = config_id({"scenario": {"plant": config["scenario"]["plant"]}})
     return RunSpec(config_id(config), "mission", {**axes, "plant": name, "budget": s.planner.budget,

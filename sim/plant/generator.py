@@ -5,19 +5,23 @@ later code cannot tell from real scans: a labelled cloud in the dataset's
 classes, about one point per square millimetre on leaf surfaces, sizes that
 match the dataset's published leaf counts and areas (:mod:`sim.stages`).
 
-A plant stands in a pot on a table: the crown (class 5) on the soil, one
+A plant stands in one of three settings (:class:`GenParams`.setting): in a
+pot on a table (``pot``, the dataset's), on a bare table (``table``), or
+in a field with its crown on the soil (``field``).  The crown (class 5) sits on the soil, one
 petiole (class 2) per leaf rising from it, each ending in a trifoliate leaf
 (class 1: three serrated, cupped, midrib-folded leaflets sharing one
 instance id), emergent leaves (class 9) folded upright at the centre, and from
 mid-season flowers (4) and berries (3) on their own stalks (2).  Leaf count,
 leaf size, petiole length and spread grow with stage, and so does inter-leaf
-occlusion.  World frame: metres, z up, the pot's axis on the z axis, the table
-at z = 0.  The same (cultivar, stage, seed) gives the same cloud, bit for bit.
+occlusion.  World frame: metres, z up, the plant's axis on the z axis, the
+table (or the soil) at z = 0.  The same (cultivar, stage, seed, params) gives
+the same cloud, bit for bit.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 
@@ -51,6 +55,10 @@ CULTIVARS = {
 }
 
 
+GROUND_CLEARANCE = 0.003
+"""Metres above the table or soil (z = 0) below which no plant point lies: a drooping leaf rests on it."""
+
+
 @dataclass(frozen=True)
 class GenParams:
     """Sampling and scene parameters of the generator."""
@@ -61,10 +69,27 @@ class GenParams:
     """Point spacing on pot and table, metres."""
     noise: float = 0.0002
     """Scanner range noise, standard deviation along the surface normal, metres."""
+    setting: Literal["pot", "table", "field"] = "pot"
+    """Where the plant stands: "pot" in a pot on a table (the dataset's), "table" its crown on a bare table,
+    "field" its crown on the soil (soil points labelled as the support surface, class 8)."""
     pot_radius: float = 0.07
     pot_height: float = 0.12
     table_radius: float = 0.16
     """Radius of the scanned table patch around the pot; 0 leaves the table out."""
+    soil_radius: float = 0.30
+    """Radius of the scanned soil patch of a field plant, metres."""
+
+    @staticmethod
+    def scan_density(setting: str = "pot") -> "GenParams":
+        """Spacings for about the dataset's 1.2 M points a scan (table and background included, FACTS.md):
+        0.5 mm on the plant, 1 mm on a 0.3 m table or soil patch (the scanner's best is 0.2 mm)."""
+        return GenParams(leaf_spacing=0.0005, other_spacing=0.001, table_radius=0.30, soil_radius=0.30, setting=setting)
+
+    def __post_init__(self):
+        if self.setting not in ("pot", "table", "field"):
+            raise ValueError(f"setting must be 'pot', 'table' or 'field', got {self.setting!r}")
+        if not (self.leaf_spacing > 0 and self.other_spacing > 0 and self.noise >= 0):
+            raise ValueError("spacings must be > 0 and noise >= 0")
 
 
 @dataclass(frozen=True)
@@ -90,10 +115,13 @@ class _Builder:
     def __init__(self, rng: np.random.Generator, params: GenParams):
         self.rng, self.params = rng, params
         self.parts: list[tuple[np.ndarray, int, int, np.ndarray]] = []
+        self.floor = -np.inf
+        """Metres: points added from now on are lifted to at least this height."""
 
     def add(self, mesh: organs.Mesh, cls: int, inst: int, colour, spacing: float | None = None, jitter: float = 10.0):
         spacing = spacing or self.params.leaf_spacing
         pts = organs.sample_surface(mesh, spacing, self.rng, self.params.noise)
+        pts[:, 2] = np.maximum(pts[:, 2], self.floor)
         base = np.asarray(colour, np.float64)
         shade = base + self.rng.normal(0.0, jitter, size=3)
         rgb = np.clip(shade + self.rng.normal(0.0, jitter / 2, size=(len(pts), 3)), 0, 255)
@@ -157,6 +185,27 @@ def _trifoliate(area: float, shape: CultivarShape, tip: np.ndarray, azim: float,
     return np.concatenate(verts), np.concatenate(tris)
 
 
+def _scene(b: _Builder, params: GenParams) -> float:
+    """Add what the plant stands on; returns the height of the soil surface the crown sits on, metres."""
+    sp = params.other_spacing
+    if params.setting == "field":
+        # soil: a rough patch at z = 0 (a few mm of relief), the surface the plant stands on
+        soil = organs.disc(params.soil_radius, nu=24, nv=96)
+        v = soil[0].copy()
+        v[:, 2] += 0.002 * np.sin(23 * v[:, 0]) * np.cos(19 * v[:, 1])
+        b.add((v, soil[1]), TABLE, 0, (92, 70, 48), sp, 8)
+        return 0.0
+    if params.table_radius > 0:
+        b.add(organs.disc(params.table_radius), TABLE, 0, (150, 150, 148), sp, 4)
+    if params.setting == "table":
+        return 0.0
+    ph = params.pot_height
+    wall = np.array([[0, 0, 0.0], [0, 0, ph]])
+    b.add(organs.tube(np.linspace(wall[0], wall[1], 6), params.pot_radius, 48), OTHER, 0, (35, 35, 38), sp, 4)
+    b.add(organs.transform(organs.disc(params.pot_radius * 0.97), np.eye(3), [0, 0, ph - 0.005]), OTHER, 1, (70, 50, 35), sp, 6)
+    return ph
+
+
 def generate_plant(cultivar: str, stage: int, seed: int = 0, params: GenParams = GenParams()) -> GeneratedPlant:
     """Build a labelled strawberry plant like LAST-Straw scan (cultivar, stage).
 
@@ -170,16 +219,10 @@ def generate_plant(cultivar: str, stage: int, seed: int = 0, params: GenParams =
     rng = np.random.default_rng([int(seed), ord(spec.cultivar), spec.stage])
     g = (spec.stage - 1) / 13.0
     b = _Builder(rng, params)
-    ph = params.pot_height
-
-    # scene: table patch, pot wall, soil, crown
-    if params.table_radius > 0:
-        b.add(organs.disc(params.table_radius), TABLE, 0, (150, 150, 148), params.other_spacing, 4)
-    wall = np.array([[0, 0, 0.0], [0, 0, ph]])
-    b.add(organs.tube(np.linspace(wall[0], wall[1], 6), params.pot_radius, 48), OTHER, 0, (35, 35, 38), params.other_spacing, 4)
-    b.add(organs.transform(organs.disc(params.pot_radius * 0.97), np.eye(3), [0, 0, ph - 0.005]), OTHER, 1, (70, 50, 35), params.other_spacing, 6)
+    soil_z = _scene(b, params)
+    b.floor = GROUND_CLEARANCE  # organs that would droop into the table or the soil rest on it instead
     crown_r = 0.012 + 0.012 * g
-    crown_c = np.array([0, 0, ph + 0.006])
+    crown_c = np.array([0, 0, soil_z + 0.006])
     b.add(organs.transform(organs.ellipsoid((crown_r, crown_r, 0.012)), np.eye(3), crown_c), CROWN, 0, (110, 80, 50))
 
     stem_id = 0
@@ -231,6 +274,7 @@ def generate_plant(cultivar: str, stage: int, seed: int = 0, params: GenParams =
                 mesh = organs.transform(organs.berry(rng.uniform(0.02, 0.032), rng.uniform(0.01, 0.014)), np.eye(3), tip)
                 b.add(mesh, BERRY, j, (200, 35, 35) if ripe else (175, 195, 95), jitter=10)
 
-    cloud = b.cloud(spec.name, f"leafnbv.plantgen cultivar={spec.cultivar} stage={spec.stage} seed={seed}")
+    source = f"leafnbv generator cultivar={spec.cultivar} stage={spec.stage} seed={seed} setting={params.setting}"
+    cloud = b.cloud(spec.name, source)
     areas_aligned = np.array([leaf_area[(int(c), int(k))] for c, k in cloud.leaf_keys])
     return GeneratedPlant(cloud=cloud, spec=spec, seed=int(seed), leaf_area_m2=areas_aligned)
