@@ -25,19 +25,48 @@ def _umask() -> int:
 
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
-    """Yield a temporary path beside ``path``; rename it onto ``path`` on success."""
+    """Yield a temporary path beside ``path``; rename it onto ``path`` on success.
+
+    An OS error while writing (a full disk, a read-only folder) comes out naming ``path`` if it named
+    no file itself, so the command line can say which file could not be written.
+    """
     target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part" + target.suffix, dir=target.parent)
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=PART + target.suffix, dir=target.parent)
+    except OSError as exc:
+        raise _naming(exc, target) from None
     os.close(fd)
     tmp_path = Path(tmp)
     try:
         yield tmp_path
         os.chmod(tmp_path, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual mode
         os.replace(tmp_path, target)
+    except OSError as exc:
+        raise _naming(exc, target) from None
     finally:
         if tmp_path.exists():
             tmp_path.unlink()
+
+
+PART = ".part"
+"""Marks temporary files: ``.NAME.XXXX.part.EXT`` beside the file being written."""
+
+
+def _naming(exc: OSError, target: Path) -> OSError:
+    if exc.filename is not None:
+        return exc
+    return OSError(exc.errno, exc.strerror or str(exc), str(target))
+
+
+def remove_stray_parts(folder: str | os.PathLike) -> int:
+    """Remove temporary files a killed writer left in ``folder`` (not below it); how many."""
+    n = 0
+    for p in Path(folder).glob(f".*{PART}*"):
+        if p.is_file():
+            p.unlink(missing_ok=True)
+            n += 1
+    return n
 
 
 def write_text_atomic(path: str | os.PathLike, text: str) -> None:

@@ -63,7 +63,17 @@ def offline(a) -> dict:
     r = run_grid(a.scenario, Path(a.out), overrides, progress=not a.json)
     print(f"{r['done']} of {r['runs']} runs done in {r['out']} (store sweep.sqlite, runs/<id>/); "
           f"tables and figure in {r['out']}/")
+    _raise_if_failed(r, a.scenario)
     return r
+
+
+def _raise_if_failed(r: dict, scenario) -> None:
+    """A grid whose runs failed ends in one clear line (the finished runs and tables are kept)."""
+    if not r.get("failed"):
+        return
+    first = next(iter(r.get("failures", {}).values()), "")
+    raise LeafnbvError(f"{r['failed']} of {r['runs']} runs failed, first: {first}; the others are done and kept "
+                       f"(list them: leafnbv sweep status {scenario} --out {r['out']})")
 
 
 def validate(a) -> dict:
@@ -125,6 +135,7 @@ def run(a) -> dict:
     s = run_scenario(a.scenario, a.set or [], out, rrd=a.rrd, spawn=a.spawn, progress=not a.json)
     if "n_views" not in s:  # a grid
         print(f"{s['done']} of {s['runs']} runs done in {s['out']}; tables in {s['out']}/")
+        _raise_if_failed(s, a.scenario)
         return s
     print(f"{s['status']}: {s['n_views']} views, flown {s['flown_tour_m']:.3f} m of {s['budget_m']:.3f} m "
           f"({s['budget_used_pct']:.1f} %), F1 {100 * (s['f1'] or 0):.2f} %")
@@ -160,7 +171,7 @@ def sweep(a) -> dict:
 def report(a) -> dict:
     from leafnbv.scenarios.sweep.driver import sweep_report
 
-    return sweep_report(a.spec, a.out, a.set or [])
+    return sweep_report(a.spec, a.out, a.set or [], to=Path(a.to) if a.to else None)
 
 
 def mavlink_export(a) -> dict:

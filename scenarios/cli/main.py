@@ -9,9 +9,19 @@ exit status 2.  Anything else is a bug in leafnbv and keeps its traceback.
 from __future__ import annotations
 
 import json
+import signal
 import sys
+import threading
 
 from leafnbv.errors import LeafnbvError
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, handled like Ctrl-C: pools are stopped, finished results kept, summaries closed."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
 
 
 def _print_table(d: dict, indent: int = 0) -> None:
@@ -38,6 +48,8 @@ def main(argv: list[str] | None = None) -> int:
     from leafnbv.scenarios.cli.parser import build_parser
 
     args = build_parser().parse_args(argv)
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         result = args.func(args)
     except LeafnbvError as exc:
@@ -49,9 +61,10 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"error: {line}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("interrupted: results written so far are kept", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        what = "terminated" if isinstance(exc, Terminated) else "interrupted"
+        print(f"{what}: results written so far are kept", file=sys.stderr)
+        return 143 if isinstance(exc, Terminated) else 130
     if result is not None:
         if args.json:
             print(json.dumps(result, indent=2, default=str))

@@ -4,9 +4,26 @@ from __future__ import annotations
 
 import argparse
 
+import math
+
 from leafnbv import __version__
 from leafnbv.scenarios.cli import commands
 from leafnbv.sim.plant.stages import N_STAGES
+
+
+def number(lo: float, hi: float, kind=float, lo_open: bool = False):
+    """An argparse type: a finite ``kind`` in [lo, hi] (or (lo, hi] with ``lo_open``), else a clear message."""
+
+    def parse(text: str):
+        try:
+            v = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not {'an integer' if kind is int else 'a number'}") from None
+        if not math.isfinite(v) or v < lo or v > hi or (lo_open and v == lo):
+            raise argparse.ArgumentTypeError(f"{text} is outside {'(' if lo_open else '['}{lo:g}, {hi:g}]")
+        return v
+
+    return parse
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -19,16 +36,16 @@ def build_parser() -> argparse.ArgumentParser:
     g = plant.add_parser("generate", help="generate a labelled strawberry plant (LAST-Straw format)")
     g.add_argument("--cultivar", choices=["A", "B"], default="A", help="A: like A2 (fewer, larger leaves); B: like B1")
     g.add_argument("--stage", type=int, choices=range(1, N_STAGES + 1), metavar=f"1..{N_STAGES}", default=7)
-    g.add_argument("--seed", type=int, default=0)
+    g.add_argument("--seed", type=number(0, 2**32 - 1, int), default=0)
     g.add_argument("--setting", choices=["pot", "table", "field"], default="pot",
                    help="pot: in a pot on a table (the dataset's); table: crown on a bare table; field: crown on the soil")
     g.add_argument("--scan", action="store_true", help="as the real scanner leaves it: the dataset's density (~1.2 M "
                    "points), holes from 4 scanner positions, background points, annotators' instance ids")
-    g.add_argument("--holes", type=int, default=None, metavar="N", help="drop what none of N scanner positions sees")
-    g.add_argument("--background", type=int, default=None, metavar="N", help="add N background (class 6) points")
+    g.add_argument("--holes", type=number(0, 64, int), default=None, metavar="N", help="drop what none of N scanner positions sees")
+    g.add_argument("--background", type=number(0, 10_000_000, int), default=None, metavar="N", help="add N background (class 6) points")
     g.add_argument("--scramble-ids", action="store_true", help="instance ids with gaps, out of order")
-    g.add_argument("--voxel", type=float, default=None, help="downsample to this voxel size, metres")
-    g.add_argument("--decimals", type=int, default=6, help="digits after the millimetre point in .xyz (default 6)")
+    g.add_argument("--voxel", type=number(0, 0.05, lo_open=True), default=None, help="downsample to this voxel size, metres")
+    g.add_argument("--decimals", type=number(0, 9, int), default=6, help="digits after the millimetre point in .xyz (default 6)")
     g.add_argument("-o", "--output", required=True, help="output file (.xyz millimetres, or .ply)")
     g.set_defaults(func=commands.plant_generate)
 
@@ -40,7 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
     m = plant.add_parser("mesh", help="Poisson mesh per leaf: OBJ files and a summary")
     m.add_argument("file")
     m.add_argument("-o", "--out", default=None, help="output folder (default: FILE_meshes/)")
-    m.add_argument("--depth", type=int, default=9, help="Poisson depth (default 9)")
+    m.add_argument("--depth", type=number(4, 12, int), default=9, help="Poisson depth (default 9)")
     m.add_argument("--paper", action="store_true", help="the paper's metric setting: 5 %% density filter, no trim")
     m.set_defaults(func=commands.plant_mesh)
 
@@ -58,16 +75,16 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("plant", help="plant file (.xyz or .ply)")
     v.add_argument("--out", default=None, help="output folder (default runs/validate/PLANT)")
     v.add_argument("--rrd", default=None, help="write a Rerun recording here")
-    v.add_argument("--radius", type=float, default=50.0, help="HPR radius, metres (the paper's 50)")
-    v.add_argument("--tolerance", type=float, default=0.004, help="depth agreement tolerance, metres")
+    v.add_argument("--radius", type=number(0, 1e6, lo_open=True), default=50.0, help="HPR radius, metres (the paper's 50)")
+    v.add_argument("--tolerance", type=number(0, 0.05, lo_open=True), default=0.004, help="depth agreement tolerance, metres")
     v.add_argument("--no-planner", action="store_true", help="skip the planner-effect comparison")
     v.set_defaults(func=commands.validate)
 
     vs = sub.add_parser("visibility-sweep", help="validate-visibility over cultivars and stages: table and plot")
     vs.add_argument("--out", default="runs/visibility_sweep")
     vs.add_argument("--cultivars", nargs="+", default=["A", "B"], choices=["A", "B"])
-    vs.add_argument("--stages", nargs="+", type=int, default=list(range(1, 15)))
-    vs.add_argument("--seed", type=int, default=0)
+    vs.add_argument("--stages", nargs="+", type=number(1, N_STAGES, int), default=list(range(1, 15)))
+    vs.add_argument("--seed", type=number(0, 2**32 - 1, int), default=0)
     vs.set_defaults(func=commands.visibility_sweep)
 
     f = sub.add_parser("fly-route", help="fly a route of candidate views in pybullet: planned vs flown length")
@@ -98,7 +115,8 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--out", default=None, help="sweep folder: sweep.sqlite and runs/<id>/ (default runs/SPEC)")
     sw.add_argument("--executor", choices=["auto", "inprocess", "process", "dask"], default="auto",
                     help="auto: dask with --scheduler, else a process pool (in-process with --workers 1)")
-    sw.add_argument("--workers", type=int, default=2, help="processes, or LocalCluster workers (default 2)")
+    sw.add_argument("--workers", type=number(1, 4096, int), default=None,
+                    help="processes, or LocalCluster workers (default 2, or fewer on a smaller machine)")
     sw.add_argument("--scheduler", default=None, help="a Dask scheduler, e.g. tcp://host:8786 (needs leafnbv[dask])")
     sw.add_argument("--retry-failed", action="store_true", help="run the runs that failed before again")
     sw.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE", help="override a base scenario value")
@@ -107,6 +125,7 @@ def build_parser() -> argparse.ArgumentParser:
     rp = sub.add_parser("report", help="paper-style tables, F1 figure and a CSV of a sweep, from its store")
     rp.add_argument("spec", help="the sweep TOML")
     rp.add_argument("--out", default=None, help="sweep folder (default runs/SPEC)")
+    rp.add_argument("--to", default=None, help="where the tables go (default OUT/report)")
     rp.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE")
     rp.set_defaults(func=commands.report)
 
@@ -122,9 +141,9 @@ def build_parser() -> argparse.ArgumentParser:
     dr.add_argument("scenario")
     dr.add_argument("--connect", default=None, help="an external SITL, e.g. udpin:127.0.0.1:14550 (default: start "
                     "the simulated vehicle)")
-    dr.add_argument("--loss", type=float, default=0.0, help="drop this fraction of packets each way")
-    dr.add_argument("--duplicate", type=float, default=0.0)
-    dr.add_argument("--reorder", type=float, default=0.0)
+    dr.add_argument("--loss", type=number(0, 0.9), default=0.0, help="drop this fraction of packets each way")
+    dr.add_argument("--duplicate", type=number(0, 0.9), default=0.0)
+    dr.add_argument("--reorder", type=number(0, 0.9), default=0.0)
     dr.add_argument("--out", default=None)
     dr.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE")
     dr.set_defaults(func=commands.mavlink_dry_run)

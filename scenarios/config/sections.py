@@ -97,7 +97,7 @@ class MetricsSection:
     """Per-leaf Poisson surface metrics (HD, NC, RMS, area; slow: seconds per leaf)."""
 
 
-def _cpus() -> int:
+def available_cpus() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 
@@ -105,10 +105,10 @@ def _cpus() -> int:
 class RunSection:
     """How a grid is computed."""
 
-    workers: Annotated[int, Range(ge=1)] = field(default_factory=lambda: min(2, _cpus()))
+    workers: Annotated[int, Range(ge=1)] = field(default_factory=lambda: min(2, available_cpus()))
     """Processes (default 2, at most the processors this machine has); runs of one plant stay on one worker."""
 
     def __post_init__(self):
-        if self.workers > _cpus():
-            raise ValueError(f"workers = {self.workers}, but this machine has {_cpus()} processors "
-                             f"(use at most {_cpus()}; a Dask cluster takes --scheduler)")
+        if self.workers > available_cpus():
+            raise ValueError(f"workers = {self.workers}, but this machine has {available_cpus()} processors "
+                             f"(use at most {available_cpus()}; a Dask cluster takes --scheduler)")

@@ -170,12 +170,16 @@ def _visibility_sets(s: MissionScenario, model: PlantCloud, cands, renderer: Wor
     return tuple(hpr.visible(v) for v in cands.views), tuple(camera.visible(v) for v in cands.views)
 
 
-def run_mission(s: MissionScenario, cloud: PlantCloud, on_step=None, progress: bool = True) -> MissionRecord:
-    """Fly one closed-loop mission on the full labelled ``cloud``; ``on_step(record)`` after every capture."""
+def run_mission(s: MissionScenario, cloud: PlantCloud, on_step=None, progress: bool = True,
+                on_start=None) -> MissionRecord:
+    """Fly one closed-loop mission on the full labelled ``cloud``; ``on_start(record)`` once the record exists
+    (so a caller still has it if the mission is stopped), ``on_step(record)`` after every capture."""
     t0 = time.perf_counter()
     geo = mission_geometry(s, cloud)
     model, cands = geo.model, geo.cands
     rec = MissionRecord(s, cloud.name, model, cands, budgets(cands.radius)[s.planner.budget])
+    if on_start:
+        on_start(rec)
     # the paper's cylinder puts some views where a real vehicle's body would be inside the foliage
     body_clear = geo.obstacle.tree.query(np.array([w.position for w in geo.waypoints]), k=1)[0]
     rec.unsafe_views = tuple(int(i) for i in np.flatnonzero(body_clear < s.routing.view_clearance))

@@ -80,6 +80,29 @@ def _chord_tour(rec, views) -> float:
 
 
 STEP_COLUMNS = [f.name for f in fields(Step)]
+OUTPUT_FILES = ("summary.json", "steps.csv", "reconstruction.ply", "mission.png", "mission.rrd")
+"""What a mission writes into its folder (and ``meshes/leaf_*.obj``)."""
+
+
+def clear_outputs(out: Path) -> None:
+    """Remove a previous mission's outputs and any temporary file a killed writer left, so the folder never
+    mixes two runs; other files are left alone."""
+    from leafnbv.atomicio import remove_stray_parts
+
+    for name in OUTPUT_FILES:
+        (out / name).unlink(missing_ok=True)
+    meshes = out / "meshes"
+    if meshes.is_dir():
+        for f in meshes.glob("leaf_*.obj"):
+            f.unlink()
+        remove_stray_parts(meshes)
+    remove_stray_parts(out)
+
+
+def failure_summary(s, status: str, detail: str) -> dict:
+    """The summary of a mission that ended before it had a record (failed while setting up)."""
+    return _plain({"partial": False, "status": status, "detail": detail, "plant": None, "seed": s.seed,
+                   "scenario": asdict(s), "views": [], "n_views": 0})
 
 
 def write_steps(rec, out: Path) -> None:

@@ -27,6 +27,10 @@ class MissionStatus(str, Enum):
     COLLISION = "COLLISION"
     DIVERGED = "DIVERGED"
     TIMEOUT = "TIMEOUT"
+    INTERRUPTED = "INTERRUPTED"
+    """Stopped by Ctrl-C or SIGTERM; what was observed so far is kept."""
+    FAILED = "FAILED"
+    """An error ended the mission (``detail`` says which)."""
 
     def __str__(self) -> str:
         return self.value

@@ -22,12 +22,50 @@ def load_cloud(plant: PlantSection) -> PlantCloud:
 
 
 def run_one(s: MissionScenario, out: Path, rrd: bool | None = None, spawn: bool = False, progress: bool = True) -> dict:
-    """One mission into ``out``: partial outputs after every capture, then everything; returns the summary."""
-    from leafnbv.scenarios.mission.loop import run_mission
-    from leafnbv.scenarios.mission.outputs import write_final, write_partial, write_summary
+    """One mission into ``out``: partial outputs after every capture, then everything; returns the summary.
+
+    The folder is cleared of a previous mission's outputs first.  Whatever ends the mission, its
+    ``summary.json`` ends in a final status: ``INTERRUPTED`` (Ctrl-C, SIGTERM) or ``FAILED`` with the
+    error, keeping what was observed; the exception is then raised again.
+    """
+    from leafnbv.scenarios.mission.outputs import clear_outputs
+    from leafnbv.scenarios.mission.record import MissionStatus
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    clear_outputs(out)
+    started: list = []
+    try:
+        return _fly_into(s, out, rrd, spawn, progress, started.append)
+    except BaseException as exc:
+        status = MissionStatus.INTERRUPTED if isinstance(exc, KeyboardInterrupt) else MissionStatus.FAILED
+        detail = "stopped by the user" if status == MissionStatus.INTERRUPTED else f"{type(exc).__name__}: {exc}"
+        _close_summary(s, out, started[0] if started else None, status, detail)
+        raise
+
+
+def _close_summary(s, out: Path, rec, status, detail: str) -> None:
+    """Best effort, in order: every output, or just the summary, or at least no summary saying RUNNING."""
+    from leafnbv.atomicio import write_json_atomic
+    from leafnbv.scenarios.mission.outputs import failure_summary, write_final, write_summary
+
+    if rec is not None:
+        rec.status, rec.detail = status, detail
+    attempts = ([lambda: write_final(rec, out), lambda: write_summary(rec, out)] if rec is not None else []) + [
+        lambda: write_json_atomic(out / "summary.json", failure_summary(s, str(status), detail))]
+    for attempt in attempts:
+        try:
+            attempt()
+            return
+        except Exception:  # noqa: BLE001 - the disk that failed the mission may fail this too; the first error wins
+            continue
+    (out / "summary.json").unlink(missing_ok=True)  # a stale "RUNNING" would lie
+
+
+def _fly_into(s: MissionScenario, out: Path, rrd, spawn, progress, on_start) -> dict:
+    from leafnbv.scenarios.mission.loop import run_mission
+    from leafnbv.scenarios.mission.outputs import write_final, write_partial, write_summary
+
     cloud = load_cloud(s.plant)
     bar = None
     if progress:
@@ -42,7 +80,7 @@ def run_one(s: MissionScenario, out: Path, rrd: bool | None = None, spawn: bool 
             bar.update(1)
 
     try:
-        rec = run_mission(s, cloud, on_step=on_step, progress=progress)
+        rec = run_mission(s, cloud, on_step=on_step, progress=progress, on_start=on_start)
     finally:
         if bar is not None:
             bar.close()

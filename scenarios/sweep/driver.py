@@ -21,7 +21,7 @@ def default_out(spec_path) -> Path:
     return Path("runs") / Path(spec_path).stem
 
 
-def run_sweep(spec_path, out=None, executor: str = "auto", workers: int = 2, scheduler: str | None = None,
+def run_sweep(spec_path, out=None, executor: str = "auto", workers: int | None = None, scheduler: str | None = None,
               retry_failed: bool = False, overrides=(), progress: bool = True, on_outcome=None, executor_obj=None) -> dict:
     """Run (or resume) a sweep.  ``on_outcome(outcome, executor)`` is called after each outcome is stored."""
     from leafnbv.scenarios.sweep.executors import make_executor
@@ -34,7 +34,8 @@ def run_sweep(spec_path, out=None, executor: str = "auto", workers: int = 2, sch
                                        on_outcome)
     st = sweep_status(spec_path, out, overrides, sw=sw)
     return {"out": str(out), "executor": name, "ran": sum(counts.values()), "adopted": adopted,
-            "failed_now": counts["failed"], **{k: st[k] for k in ("runs", "done", "failed", "pending")}}
+            "failed_now": counts["failed"], **{k: st[k] for k in ("runs", "done", "failed", "pending")},
+            **({"failures": st["failures"]} if "failures" in st else {})}
 
 
 def _drive(sw: Sweep, store: ResultStore, ex, own_executor: bool, retry_failed: bool, progress: bool, on_outcome):
@@ -144,8 +145,9 @@ def write_tables(recs: list[dict], folder: Path) -> dict:
     return files
 
 
-def sweep_report(spec_path, out=None, overrides=()) -> dict:
-    """Tables and figures from the store, one set per combination of the explicit axes, and ``runs.csv``."""
+def sweep_report(spec_path, out=None, overrides=(), to: Path | None = None) -> dict:
+    """Tables and figures from the store, one set per combination of the explicit axes, and ``runs.csv``,
+    into ``to`` (default ``out/report``)."""
     from leafnbv.atomicio import write_csv_atomic
 
     sw = load_sweep(spec_path, overrides)
@@ -156,7 +158,7 @@ def sweep_report(spec_path, out=None, overrides=()) -> dict:
     groups = defaultdict(list)
     for rec in recs:
         groups[tuple((k, rec["axes"][k]) for k in sw.axis_names)].append(rec)
-    report = out / "report"
+    report = Path(to) if to else out / "report"
     written = {}
     for key, group in sorted(groups.items(), key=lambda kv: str(kv[0])):
         name = "__".join(f"{k}={v}" for k, v in key) or "all"

@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Iterable, Iterator, Protocol
 
 from leafnbv.errors import LeafnbvError
+from leafnbv.scenarios.sweep.lifetime import pool_worker_init
 from leafnbv.scenarios.sweep.store import Outcome, finished_outcome, started_file
 from leafnbv.scenarios.sweep.worker import attempt_batch
 
@@ -81,13 +82,6 @@ def _once(outcomes, yielded: set):
             yield o
 
 
-def _ignore_sigint() -> None:
-    """Pool workers leave Ctrl-C to the driver (which stops them), instead of each printing a traceback."""
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
 class ProcessPool:
     """A local process pool.  When a worker dies, the pool is rebuilt; the runs that were in flight are
     then tried one at a time in a pool of their own, so a run that kills its worker every time (a crash
@@ -101,7 +95,8 @@ class ProcessPool:
         self._pool: ProcessPoolExecutor | None = None
 
     def _start(self, workers: int) -> ProcessPoolExecutor:
-        self._pool = ProcessPoolExecutor(max_workers=workers, initializer=_ignore_sigint)
+        self._pool = ProcessPoolExecutor(max_workers=workers, initializer=pool_worker_init,
+                                         initargs=(os.getpid(),))
         return self._pool
 
     def _stop(self, wait_for_runs: bool) -> None:
@@ -233,11 +228,18 @@ class DaskExecutor:
             self.cluster.close()
 
 
-def make_executor(name: str, out, workers: int = 2, scheduler: str | None = None) -> Executor:
+def make_executor(name: str, out, workers: int | None = None, scheduler: str | None = None) -> Executor:
+    """An executor by name; ``workers`` None means two, or as many as this machine has if fewer."""
     if scheduler and name not in ("dask", "auto"):
         raise ExecutorError(f"--scheduler needs the dask executor, not {name!r}")
+    from leafnbv.scenarios.config.sections import available_cpus
+
+    workers = workers if workers is not None else min(2, available_cpus())
     if name == "auto":
         name = "dask" if scheduler else ("process" if workers > 1 else "inprocess")
+    if not scheduler and not 1 <= workers <= available_cpus():
+        raise ExecutorError(f"--workers {workers}: this machine has {available_cpus()} processors "
+                            f"(use 1 to {available_cpus()}; a Dask cluster takes --scheduler)")
     if name == "inprocess":
         return InProcess(out)
     if name == "process":

@@ -87,19 +87,39 @@ class ResultStore:
     """``<out>/sweep.sqlite``.  Holds only its path: every call opens its own connection."""
 
     def __init__(self, out: Path, create: bool = True):
+        """``create=False`` opens an existing store to read (``sweep status``, ``report``), also in a folder
+        this process may not write to."""
         self.out = Path(out)
         self.path = self.out / "sweep.sqlite"
-        if not create and not self.path.exists():
-            raise StoreError(f"{self.path}: no sweep store here (is --out right? a sweep creates it when it starts)")
-        self.out.mkdir(parents=True, exist_ok=True)
+        self.readonly = not create
+        if self.readonly:
+            if not self.path.exists():
+                raise StoreError(f"{self.path}: no sweep store here (is --out right? a sweep creates it when it starts)")
+            try:
+                with closing(self._connect()) as db:
+                    db.execute("SELECT id, status FROM runs LIMIT 1").fetchall()
+            except sqlite3.DatabaseError as exc:
+                raise StoreError(f"{self.path}: not a leafnbv sweep store ({exc})") from None
+            return
+        try:
+            self.out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise StoreError(f"{self.out}: cannot create the sweep folder ({exc.strerror or exc})") from None
         try:
             with closing(self._connect()) as db, db:
                 db.execute("PRAGMA journal_mode=WAL")
                 db.executescript(SCHEMA)
+        except sqlite3.OperationalError as exc:
+            raise StoreError(f"{self.path}: cannot write the sweep store ({exc}); is the folder read-only or the "
+                             "disk full?") from None
         except sqlite3.DatabaseError as exc:
             raise StoreError(f"{self.path}: not a usable sweep store ({exc}); move it away to start afresh") from None
 
     def _connect(self) -> sqlite3.Connection:
+        if self.readonly:
+            # a WAL database is read with its -shm file; where the folder cannot be written, read it as immutable
+            immutable = "" if os.access(self.out, os.W_OK) else "&immutable=1"
+            return sqlite3.connect(f"file:{self.path}?mode=ro{immutable}", uri=True, timeout=30.0, isolation_level=None)
         db = sqlite3.connect(self.path, timeout=30.0, isolation_level=None)  # transactions are explicit
         db.execute("PRAGMA synchronous=FULL")
         return db
@@ -107,6 +127,13 @@ class ResultStore:
     # ------------------------------------------------------------- writing
     def record(self, spec, outcome: Outcome) -> None:
         """One finished attempt.  A success replaces any earlier failure; a failure never replaces a success."""
+        try:
+            self._record(spec, outcome)
+        except sqlite3.OperationalError as exc:  # "disk I/O error", "database or disk is full", read-only
+            raise StoreError(f"{self.path}: cannot record run {spec.id} ({exc}); is the disk full or the folder "
+                             "read-only? Finished runs are kept: free space and run the same command again") from None
+
+    def _record(self, spec, outcome: Outcome) -> None:
         with closing(self._connect()) as db, db:
             db.execute("BEGIN IMMEDIATE")  # read and write in one transaction, even with another reader/writer
             prev = db.execute("SELECT status, attempts FROM runs WHERE id = ?", (spec.id,)).fetchone()
@@ -165,26 +192,51 @@ class ResultStore:
 
 @contextmanager
 def driver_lock(out: Path):
-    """Held by the one process driving a sweep into ``out``; a second driver gets a clear error."""
+    """Held by the one process driving a sweep into ``out``; a second driver gets a clear error.
+
+    A POSIX record lock (``lockf``), not ``flock``: it belongs to the driver's process alone, so pool
+    workers forked from it do not inherit it, and the kernel drops it the moment the driver dies, even
+    killed with -9.  A lock file naming a driver that is gone is taken over with a one-line notice.
+    """
     try:
         import fcntl
     except ImportError:  # pragma: no cover - not POSIX: no lock
         yield
         return
+    import sys
+
+    from leafnbv.scenarios.sweep.lifetime import alive
+
     path = Path(out) / "sweep.lock"
     path.parent.mkdir(parents=True, exist_ok=True)
+    key = str(path.resolve())
+    if key in _HELD:  # a record lock does not exclude its own process, and closing the file here would drop it
+        raise StoreError(f"{out}: another sweep is running into this folder (pid {os.getpid()}, this process)")
     with open(path, "a+") as fh:
         try:
-            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
+            fcntl.lockf(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
             fh.seek(0)
             raise StoreError(f"{out}: another sweep is running into this folder (pid {fh.read().strip() or '?'}); "
                              "wait for it or stop it (its finished runs are kept)") from None
         fh.seek(0)
+        before = fh.read().strip()
+        if before.isdigit() and int(before) != os.getpid() and alive(int(before)) is False:
+            print(f"note: the sweep that held {path} (pid {before}) is gone; taking over", file=sys.stderr)
+        fh.seek(0)
         fh.truncate()
         fh.write(str(os.getpid()))
         fh.flush()
+        _HELD.add(key)
         try:
             yield
         finally:
-            fcntl.flock(fh, fcntl.LOCK_UN)
+            _HELD.discard(key)
+            fh.seek(0)
+            fh.truncate()  # a clean stop leaves no pid behind
+            fh.flush()
+            fcntl.lockf(fh, fcntl.LOCK_UN)
+
+
+_HELD: set[str] = set()
+"""Lock files this process holds."""

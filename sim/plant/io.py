@@ -26,6 +26,10 @@ from leafnbv.sim.plant.cloud import LEAF_CLASSES, UNLABELLED, VALID_CLASSES, Pla
 
 MM_PER_M = 1000.0
 XYZ_HEADER = "//X Y Z R G B class instance"
+INT32_MAX = 2**31 - 1
+MAX_EXTENT_M = 20.0
+"""Metres: a plant scan (plant, pot, table, background) spans a few metres at most; more is an outlier or
+a file in other units."""
 
 
 class PlantFileError(LeafnbvError, ValueError):
@@ -36,6 +40,39 @@ class PlantFileError(LeafnbvError, ValueError):
         self.line = line
         where = f"{self.path}:{line}" if line is not None else self.path
         super().__init__(f"{where}: {message}")
+
+
+def _read_bytes(path: Path, probe: bool = False) -> bytes:
+    """The file's bytes (only whether it opens, with ``probe``); a missing, folder or unreadable path is a
+    :class:`PlantFileError`."""
+    try:
+        with open(path, "rb") as fh:
+            return b"" if probe else fh.read()
+    except FileNotFoundError:
+        raise PlantFileError(path, "no such file") from None
+    except IsADirectoryError:
+        raise PlantFileError(path, "is a folder, not a plant file (.xyz or .ply)") from None
+    except OSError as exc:
+        raise PlantFileError(path, f"cannot be read ({exc.strerror or exc})") from None
+
+
+def _check_extent(path, points_m: np.ndarray, where) -> None:
+    """Every point within ``MAX_EXTENT_M`` of the median point; else name the farthest (``where(i)`` says where)."""
+    if len(points_m) == 0:
+        return
+    d = np.abs(points_m - np.median(points_m, axis=0)).max(axis=1)
+    i = int(np.argmax(d))
+    if d[i] > MAX_EXTENT_M:
+        line, what = where(i)
+        raise PlantFileError(path, f"{what} lies {d[i]:.3g} m from the scan's median point; a plant scan spans a "
+                                   f"few metres (an outlier, or a file not in millimetres?)", line)
+
+
+def _line_of_row(text: str, row: int) -> tuple[int | None, str]:
+    for k, (no, _) in enumerate(_data_lines(text)):
+        if k == row:
+            return no, "this point"
+    return None, f"point {row}"  # pragma: no cover - row is always a data line
 
 
 # --------------------------------------------------------------------- .xyz
@@ -71,6 +108,8 @@ def _diagnose(path, text: str, ncols: int) -> PlantFileError:
             cls = int(float(fields[6]))
             if cls not in VALID_CLASSES:
                 return PlantFileError(path, f"unknown class code {cls} (LAST-Straw codes are 1-9)", no)
+            if abs(float(fields[7])) > INT32_MAX:
+                return PlantFileError(path, f"instance id {fields[7]} does not fit a 32-bit integer", no)
         rgb = [int(float(t)) for t in fields[3:6]]
         if any(c < 0 or c > 255 for c in rgb):
             return PlantFileError(path, f"colour {rgb} outside 0-255", no)
@@ -91,9 +130,7 @@ def read_xyz(path, require_labels: bool = True, require_leaves: bool = True, nam
     """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8", errors="strict")
-    except FileNotFoundError:
-        raise PlantFileError(path, "no such file") from None
+        text = _read_bytes(path).decode("utf-8-sig", errors="strict")  # a byte-order mark is not an error
     except UnicodeDecodeError as exc:
         raise PlantFileError(path, f"not a text file ({exc.reason} at byte {exc.start})") from None
     first = next(_data_lines(text), None)
@@ -117,8 +154,10 @@ def read_xyz(path, require_labels: bool = True, require_leaves: bool = True, nam
     ok &= np.all((data[:, 3:6] >= 0) & (data[:, 3:6] <= 255), axis=1)
     if ncols == 8:
         ok &= np.isin(data[:, 6], list(VALID_CLASSES))
+        ok &= np.abs(data[:, 7]) <= INT32_MAX
     if not np.all(ok):
         raise _diagnose(path, text, ncols)
+    _check_extent(path, data[:, :3] / MM_PER_M, lambda i: _line_of_row(text, i))
     n = len(data)
     if ncols == 8:
         cls = data[:, 6].astype(np.int16)
@@ -200,10 +239,9 @@ def read_ply(path, require_labels: bool = True, require_leaves: bool = True, nam
     from plyfile import PlyData
 
     path = Path(path)
+    _read_bytes(path, probe=True)  # missing, a folder or unreadable: one clear error
     try:
         ply = PlyData.read(str(path))
-    except FileNotFoundError:
-        raise PlantFileError(path, "no such file") from None
     except Exception as exc:  # plyfile raises several types for bad headers/bodies
         raise PlantFileError(path, f"not a readable PLY file: {exc}") from None
     if "vertex" not in ply:
@@ -221,6 +259,7 @@ def read_ply(path, require_labels: bool = True, require_leaves: bool = True, nam
     units = " ".join(ply.comments).lower()
     if "units millimetres" in units or "units millimeters" in units or "units mm" in units:
         pts = pts / MM_PER_M
+    _check_extent(path, pts, lambda i: (None, f"vertex {i}"))
     n = len(pts)
     rgb = np.zeros((n, 3), np.uint8)
     if all(k in props for k in ("red", "green", "blue")):
@@ -234,6 +273,9 @@ def read_ply(path, require_labels: bool = True, require_leaves: bool = True, nam
         inst = np.zeros(n, np.int32)
     else:
         cls = np.asarray(cls)
+        if np.any(np.abs(np.asarray(inst, np.int64)) > INT32_MAX):
+            i = int(np.argmax(np.abs(np.asarray(inst, np.int64)) > INT32_MAX))
+            raise PlantFileError(path, f"vertex {i} has instance id {inst[i]}, which does not fit a 32-bit integer")
         bad = ~np.isin(cls, list(VALID_CLASSES))
         if np.any(bad):
             i = int(np.argmax(bad))

@@ -185,9 +185,36 @@ def _fit_stats(points: np.ndarray, v: np.ndarray, f: np.ndarray) -> tuple[float,
     return s2p, p2s
 
 
+MIN_SPREAD = 1e-4
+"""Metres: a leaf whose points spread less than this along its two widest axes is not a surface."""
+
+
+def degeneracy(points: np.ndarray) -> str | None:
+    """Why (N, 3) metre points cannot make a surface (coincident, collinear, too few, not finite), or None.
+
+    Open3D's Poisson crashes the process (a segfault, no exception) on coincident points, and Qhull fails on
+    flat or tiny inputs, so this is checked before either sees them.
+    """
+    if len(points) and not np.isfinite(points).all():
+        return "points are not finite"
+    distinct = len(np.unique(np.round(points / 1e-6).astype(np.int64), axis=0)) if len(points) else 0
+    if distinct < 3:
+        return f"{distinct} distinct point(s): cannot make a surface"
+    s = np.linalg.svd(points - points.mean(axis=0), compute_uv=False) / np.sqrt(len(points))  # RMS spread per axis
+    if s[0] < MIN_SPREAD:
+        return f"points span {s[0] * 1e3:.3f} mm: too small to mesh"
+    if s[1] < max(MIN_SPREAD, 1e-3 * s[0]):
+        return "points are (nearly) collinear: cannot make a surface"
+    return None
+
+
 def mesh_leaf(points: np.ndarray, params: MeshParams = MeshParams()) -> LeafMesh:
-    """Mesh one leaf's (N, 3) metre points; never raises on small or degenerate input."""
-    points = np.asarray(points, dtype=np.float64)
+    """Mesh one leaf's (N, 3) metre points; never raises (or crashes) on small or degenerate input."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    why = degeneracy(points)
+    if why is not None:
+        empty = np.zeros((0, 3)), np.zeros((0, 3), np.int64)
+        return LeafMesh(*empty, "none", len(points), float("nan"), float("nan"), why)
     note = ""
     v = f = None
     method = "poisson"
@@ -217,7 +244,7 @@ def default_cache_dir() -> Path:
 def _key(points: np.ndarray, params: MeshParams) -> str:
     h = hashlib.sha1(np.ascontiguousarray(points, dtype=np.float64).tobytes())
     h.update(repr(sorted(asdict(params).items())).encode())
-    h.update(b"meshing-v1")
+    h.update(b"meshing-v2")  # v2: degenerate leaves are unmeshable, never Poisson
     return h.hexdigest()
 
 

@@ -58,7 +58,10 @@ def test_mission_is_deterministic_and_compare_prints_both(tmp_path):
     assert "flown_tour_m" in table and table.count("COMPLETED") == 2
 
 
-def test_crash_mid_mission_leaves_a_valid_partial_summary(tmp_path, monkeypatch):
+@pytest.mark.parametrize("raised, status", [(RuntimeError("simulated crash"), "FAILED"),
+                                           (KeyboardInterrupt(), "INTERRUPTED")], ids=["crash", "ctrl-c"])
+def test_a_stopped_mission_ends_in_a_final_status_keeping_what_it_saw(tmp_path, monkeypatch, raised, status):
+    """Regression: a crash or Ctrl-C left summary.json saying RUNNING."""
     import leafnbv.scenarios.mission.loop as m
 
     real = m.fly
@@ -67,14 +70,33 @@ def test_crash_mid_mission_leaves_a_valid_partial_summary(tmp_path, monkeypatch)
     def flaky(*a, **k):
         calls["n"] += 1
         if calls["n"] == 3:
-            raise RuntimeError("simulated crash")
+            raise raised
         return real(*a, **k)
 
     monkeypatch.setattr(m, "fly", flaky)
-    with pytest.raises(RuntimeError, match="simulated crash"):
+    with pytest.raises(type(raised)):
         run_scenario(DEMO, REDUCED["mission"] + ["output.rrd=false"], tmp_path, progress=False)
     s = json.loads((tmp_path / "summary.json").read_text())
-    assert s["partial"] is True and s["status"] == "RUNNING" and s["n_views"] == 2
+    assert s["status"] == status and s["partial"] is False and s["n_views"] == 2
+    assert status != "FAILED" or "simulated crash" in s["detail"]
+    assert (tmp_path / "reconstruction.ply").exists() and (tmp_path / "steps.csv").read_text().count("\n") == 3
+
+
+def test_a_mission_into_a_used_folder_replaces_every_output(tmp_path):
+    """Regression: a failed run left the previous run's reconstruction and figure beside its own summary,
+    and a temporary file from a killed write stayed for ever."""
+    for name in ("reconstruction.ply", "mission.png", "mission.rrd"):
+        (tmp_path / name).write_text("from an earlier run")
+    (tmp_path / "meshes").mkdir()
+    (tmp_path / "meshes" / "leaf_007.obj").write_text("old")
+    (tmp_path / ".summary.json.abc123.part.json").write_text("{")
+    (tmp_path / "notes.txt").write_text("mine")
+    run_scenario(DEMO, REDUCED["mission"] + ["output.rrd=false", "output.figure=false"], tmp_path, progress=False)
+    assert not (tmp_path / "mission.png").exists() and not (tmp_path / "mission.rrd").exists()
+    assert (tmp_path / "reconstruction.ply").read_bytes()[:3] == b"ply"
+    assert not (tmp_path / "meshes" / "leaf_007.obj").exists()
+    assert not list(tmp_path.glob(".*.part*"))
+    assert (tmp_path / "notes.txt").read_text() == "mine"
 
 
 def test_bad_scenario_values_name_the_key(tmp_path, capsys):

@@ -180,8 +180,9 @@ def _done_in(out) -> int:
         return 0  # not created yet
 
 
-@pytest.mark.parametrize("sig, workers", [(signal.SIGKILL, 1), (signal.SIGINT, 1), (signal.SIGINT, 2)],
-                         ids=["killed", "ctrl-c", "ctrl-c-pool"])
+@pytest.mark.parametrize("sig, workers", [(signal.SIGKILL, 1), (signal.SIGKILL, 2), (signal.SIGTERM, 2),
+                                         (signal.SIGINT, 1), (signal.SIGINT, 2)],
+                         ids=["killed", "killed-pool", "terminated-pool", "ctrl-c", "ctrl-c-pool"])
 def test_a_stopped_sweep_resumes_without_losing_or_redoing(tmp_path, sig, workers, sweep_file):
     spec = sweep_file(stages="[1, 2, 3, 4]", voxel=0.003)
     out, cache = tmp_path / "out", tmp_path / "cache"  # a cold cache: the runs take long enough to stop mid-way
@@ -193,16 +194,17 @@ def test_a_stopped_sweep_resumes_without_losing_or_redoing(tmp_path, sig, worker
     t_signal = time.monotonic()
     _, err = proc.communicate(timeout=60)
     assert time.monotonic() - t_signal < 10, "the sweep did not stop promptly"
-    assert proc.returncode == (-9 if sig == signal.SIGKILL else 130), err
-    if sig == signal.SIGINT:
-        assert "interrupted" in err and "Traceback" not in err
+    assert proc.returncode == {signal.SIGKILL: -9, signal.SIGTERM: 143, signal.SIGINT: 130}[sig], err
+    if sig != signal.SIGKILL:
+        assert ("interrupted" in err or "terminated" in err) and "Traceback" not in err
     before = {r["id"]: r["finished_at"] for r in ResultStore(out).rows()}
     assert 3 <= len(before) < 16, "the sweep was not stopped mid-way"
     assert _left_running(out) == [], "the stopped sweep left worker processes running"
     assert sweep_status(spec, out)["pending"] == 16 - len(before)
-    proc = _sweep_process(spec, out, cache)
+    proc = _sweep_process(spec, out, cache)  # the same command resumes (regression: orphans held the lock)
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, err
+    assert "another sweep is running" not in err
     after = {r["id"]: r for r in ResultStore(out).rows()}
     assert len(after) == 16 and all(r["status"] == "done" and r["attempts"] == 1 for r in after.values())
     assert all(after[i]["finished_at"] == t for i, t in before.items())  # finished runs were not run again
@@ -310,7 +312,20 @@ def test_a_second_driver_on_the_same_folder_is_refused(tmp_path, sweep_file):
     with driver_lock(tmp_path / "out"):
         with pytest.raises(StoreError, match="another sweep is running"):
             run_sweep(spec, tmp_path / "out", "inprocess", progress=False)
+        other = subprocess.run([sys.executable, "-m", "leafnbv.scenarios.cli", "sweep", str(spec), "--out",
+                                str(tmp_path / "out"), "--workers", "1"], capture_output=True, text=True, timeout=120)
+        assert other.returncode == 2 and f"(pid {os.getpid()})" in other.stderr
     assert run_sweep(spec, tmp_path / "out", "inprocess", progress=False)["done"] == 8
+
+
+def test_a_lock_left_by_a_dead_driver_is_taken_over_with_a_notice(tmp_path, sweep_file, capsys):
+    out = tmp_path / "out"
+    out.mkdir()
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    (out / "sweep.lock").write_text(str(dead.pid))  # what a driver killed with -9 leaves
+    assert run_sweep(sweep_file(), out, "inprocess", progress=False)["done"] == 8
+    assert f"(pid {dead.pid}) is gone; taking over" in capsys.readouterr().err
 
 
 def test_report_labels_shared_runs_by_the_sweep_asked_for(tmp_path, sweep_file):

@@ -34,7 +34,7 @@ def test_paper_setting_keeps_the_bubble_rim():
 
 def test_single_point_leaf_is_unmeshable_not_a_crash():
     m = mesh_leaf(np.array([[0.0, 0.0, 0.0]]))
-    assert m.method == "none" and m.n_triangles == 0 and "1 point" in m.note
+    assert m.method == "none" and m.n_triangles == 0 and "1 distinct point" in m.note
     assert np.isnan(m.surface_to_points_p95)
 
 
@@ -87,3 +87,16 @@ def test_mesh_plant_one_per_leaf(tmp_path):
     c = PlantCloud(pts, np.zeros((len(pts), 3)), cls, np.zeros(len(pts), int))
     meshes = mesh_plant(c, cache_dir=tmp_path)
     assert [m.method for m in meshes] == ["poisson", "none"]
+
+
+@pytest.mark.parametrize("points, why", [
+    (np.tile([[0.1, 0.2, 0.3]], (200, 1)), "1 distinct point"),
+    (np.array([[0, 0, 0], [0.01, 0, 0]] * 40, float), "2 distinct point"),
+    (np.c_[np.linspace(0, 0.05, 200), np.zeros(200), np.zeros(200)], "collinear"),
+    (np.random.default_rng(0).random((200, 3)) * [1e-5, 1e-5, 0], "too small to mesh"),
+    (np.array([[0, 0, np.nan]] * 50), "not finite"),
+], ids=["coincident", "two-points", "collinear", "tiny", "nan"])
+def test_degenerate_leaves_are_unmeshable_before_poisson_sees_them(points, why):
+    """Regression: Poisson segfaulted (exit 139) on a leaf whose points all coincide."""
+    m = mesh_leaf(points)
+    assert m.method == "none" and why in m.note and m.n_triangles == 0

@@ -165,3 +165,32 @@ def test_failed_write_leaves_previous_file(tmp_path, monkeypatch):
         write_xyz(_cloud(30, 1), p)
     assert p.read_text() == before
     assert [x.name for x in tmp_path.iterdir()] == ["keep.xyz"]
+
+
+def test_an_outlier_far_from_the_scan_is_named_by_its_line(tmp_path):
+    """Regression: one point at 1e12 mm went through and the voxel grid asked for 684 GiB."""
+    f = tmp_path / "outlier.xyz"
+    f.write_text("//X Y Z R G B class instance\n" + "1 2 3 4 5 6 1 0\n" * 5 + "1e12 2 3 4 5 6 1 0\n")
+    with pytest.raises(PlantFileError, match=r"outlier.xyz:7: this point lies 1e\+09 m from the scan's median"):
+        read_xyz(f)
+
+
+def test_instance_ids_beyond_int32_are_refused_not_wrapped(tmp_path):
+    """Regression: an instance id above 2^31 wrapped silently and a leaf count changed 7 -> 8."""
+    f = tmp_path / "ids.xyz"
+    f.write_text("1 2 3 4 5 6 1 0\n1 2 4 4 5 6 1 4294967296\n")
+    with pytest.raises(PlantFileError, match=r"ids.xyz:2: instance id 4294967296 does not fit a 32-bit integer"):
+        read_xyz(f)
+
+
+def test_a_byte_order_mark_and_crlf_are_read(tmp_path):
+    f = tmp_path / "bom.xyz"
+    f.write_bytes("\ufeff//X Y Z R G B class instance\r\n1 2 3 4 5 6 1 17\r\n2 2 3 4 5 6 1 17\r\n".encode("utf-8"))
+    c = read_xyz(f)
+    assert len(c) == 2 and c.leaf_keys.tolist() == [[1, 17]]
+
+
+def test_a_folder_is_not_a_plant_file(tmp_path):
+    (tmp_path / "p.xyz").mkdir()
+    with pytest.raises(PlantFileError, match=r"p.xyz: is a folder"):
+        read_xyz(tmp_path / "p.xyz")

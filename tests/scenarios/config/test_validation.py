@@ -1,0 +1,79 @@
+"""Every scenario value is checked when the scenario is loaded, and the error names file, section and key."""
+
+import pytest
+
+from leafnbv import SCENARIOS_DIR
+from leafnbv.scenarios.cli.main import main
+from leafnbv.scenarios.config import ConfigError, load_scenario
+
+DEMO = SCENARIOS_DIR / "demo.toml"
+PAPER = SCENARIOS_DIR / "paper_offline.toml"
+GRID = SCENARIOS_DIR / "closed_loop_grid.toml"
+
+
+@pytest.mark.parametrize("override, message", [
+    ("vehicle.max_speed=0", r"\[vehicle\] max_speed: must be > 0"),
+    ("vehicle.max_speed=-1", r"\[vehicle\] max_speed: must be > 0"),
+    ("vehicle.max_accel=0", r"\[vehicle\] max_accel: must be > 0"),
+    ("vehicle.wind_sigma=-0.1", r"\[vehicle\] wind_sigma: must be >= 0"),
+    ("views.arc_deg=[90.0]", r"\[views\] arc_deg: must be a list of 2 values"),
+    ("views.n_columns=100000", r"\[views\]: n_columns x n_rows = 800000 candidate views; at most 200"),
+    ("views.standoff=-0.1", r"\[views\]: standoff must be in \[0, 10\] metres"),
+    ("views.radius_factor=0", r"\[views\]: radius_factor must be in \(0, 10\]"),
+    ("camera.hfov_deg=0", r"\[camera\] hfov_deg: must be > 0 and < 180"),
+    ("camera.vfov_deg=180", r"\[camera\] vfov_deg: must be > 0 and < 180"),
+    ("camera.sigma_per_m2=-0.001", r"\[camera\] sigma_per_m2: must be >= 0"),
+    ("camera.near=0.6", r"\[camera\]: near \(0.6\) must be below far \(0.5\)"),
+    ("camera.match_tolerance=0", r"\[camera\] match_tolerance: must be > 0"),
+    ("routing.clearance=-0.01", r"\[routing\] clearance: must be >= 0"),
+    ("plant.voxel=-0.001", r"\[plant\] voxel: must be >= 0"),
+    ("plant.seed=-1", r"\[plant\] seed: must be >= 0"),
+    ("seed=-3", r"demo.toml seed: must be >= 0"),
+    ("visibility.radius=0", r"\[visibility\] radius: must be > 0"),
+    ("visibility.tolerance=0", r"\[visibility\] tolerance: must be > 0"),
+    ("visibility.radius=nan", r"\[visibility\] radius: must be a finite number"),
+    ("planner.window=0", r"\[planner\] window: must be >= 1"),
+    ('planner.method="magic"', r"\[planner\] method: must be one of 'attention', 'cig', 'rh-cig'"),
+    ('vehicle.preset="jumbo"', r"unknown vehicle 'jumbo'"),
+])
+def test_a_bad_mission_value_names_its_key(override, message):
+    with pytest.raises(ConfigError, match=message):
+        load_scenario(DEMO, [override])
+
+
+@pytest.mark.parametrize("override, message", [
+    ("planner.oracle_time_limit=0", r"\[planner\] oracle_time_limit: must be > 0"),
+    ("planner.oracle_time_limit=-5", r"\[planner\] oracle_time_limit: must be > 0"),
+    ("run.workers=100000", r"\[run\]: workers = 100000, but this machine has \d+ processors"),
+    ("run.workers=0", r"\[run\] workers: must be >= 1"),
+    ("metrics.f1_tolerance=0", r"\[metrics\] f1_tolerance: must be > 0"),
+    ("plants.stages=[]", r"\[plants\]: cultivars and stages must not be empty"),
+])
+def test_a_bad_grid_value_names_its_key(override, message):
+    with pytest.raises(ConfigError, match=message):
+        load_scenario(PAPER, [override])
+
+
+def test_the_top_level_seed_can_be_set():
+    """Regression: --set took only section.key, so the scenario's own seed could not be changed."""
+    _, s = load_scenario(DEMO, ["seed=7"])
+    assert s.seed == 7
+    _, g = load_scenario(GRID, ["seed=3"])
+    assert all(m.seed == 3 for _, m in g.missions())
+
+
+def test_a_byte_order_mark_is_read_and_a_non_utf8_file_is_named(tmp_path):
+    good = tmp_path / "bom.toml"
+    good.write_bytes("\ufeffkind = \"mission\"\n[planner]\nbudget = \"B1\"\n".encode("utf-8"))
+    assert load_scenario(good)[1].planner.budget == "B1"
+    bad = tmp_path / "latin1.toml"
+    bad.write_bytes('kind = "mission"\n# caf\xe9\n'.encode("latin-1"))
+    with pytest.raises(ConfigError, match=r"latin1.toml: not UTF-8 text"):
+        load_scenario(bad)
+
+
+def test_a_folder_or_missing_scenario_is_one_line(tmp_path, capsys):
+    assert main(["run", str(tmp_path)]) == 2
+    assert "is a folder, not a scenario file" in capsys.readouterr().err
+    assert main(["run", str(tmp_path / "nope.toml")]) == 2
+    assert "no such scenario file" in capsys.readouterr().err

@@ -1,0 +1,129 @@
+"""What users hit: a degenerate leaf, a full disk, a read-only folder. Each ends in one clear line or a result."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from contextlib import contextmanager
+
+import numpy as np
+import pytest
+
+from leafnbv import SCENARIOS_DIR
+from leafnbv.scenarios.cli.main import main
+from leafnbv.sim.plant.cloud import LEAF, PlantCloud
+from leafnbv.sim.plant.generator import generate_plant
+from leafnbv.sim.plant.io import read_plant, write_xyz
+
+DEMO = SCENARIOS_DIR / "demo.toml"
+SMALL_MISSION = ["--set", "views.n_rows=3", "--set", "camera.width=160", "--set", "camera.height=90",
+                 "--set", 'planner.budget="B1"', "--set", "output.meshes=false", "--set", "output.rrd=false"]
+
+
+def plant_with_a_point_leaf(path):
+    """A generated plant one of whose leaves has all its points in one place (a bad annotation)."""
+    c = generate_plant("B", 2, 0).cloud.voxel_downsample(0.003)
+    pts = c.points.copy()
+    k = int(np.flatnonzero((c.class_ids == LEAF) & (c.instance_ids == c.instance_ids[c.class_ids == LEAF].max()))[0])
+    leaf = (c.class_ids == LEAF) & (c.instance_ids == c.instance_ids[k])
+    pts[leaf] = pts[leaf][0]
+    write_xyz(PlantCloud(pts, c.rgb, c.class_ids, c.instance_ids, name="pointleaf"), path)
+    return path
+
+
+def test_a_leaf_of_coincident_points_is_unmeshable_not_a_segfault(tmp_path):
+    """Regression: Poisson crashed the process (exit 139, no message) on a leaf whose points all coincide."""
+    f = plant_with_a_point_leaf(tmp_path / "pointleaf.xyz")
+    env = {**os.environ, "LEAFNBV_CACHE": str(tmp_path / "cache")}
+    done = subprocess.run([sys.executable, "-m", "leafnbv.scenarios.cli", "--json", "plant", "mesh", str(f),
+                           "-o", str(tmp_path / "m")], capture_output=True, text=True, env=env, timeout=300)
+    assert done.returncode == 0, done.stderr[-1500:]
+    s = json.loads(done.stdout[done.stdout.index("{"):])
+    assert s["unmeshable"] == 1 and s["leaves"] == read_plant(f).n_leaves
+    rows = (tmp_path / "m" / "meshes.csv").read_text()
+    assert "distinct point(s): cannot make a surface" in rows
+
+
+def test_a_mission_goes_on_without_a_leaf_it_cannot_mesh(tmp_path, capsys):
+    f = plant_with_a_point_leaf(tmp_path / "pointleaf.xyz")
+    assert main(["--json", "run", str(DEMO), "--out", str(tmp_path / "out"), "--set", f"plant.file={json.dumps(str(f))}",
+                 *SMALL_MISSION]) == 0
+    assert json.loads((tmp_path / "out" / "summary.json").read_text())["status"] == "COMPLETED"
+
+
+@contextmanager
+def tiny_disk(path, size="600k"):
+    """A tmpfs of ``size`` at ``path`` (needs root); the test is skipped where it cannot be made."""
+    path.mkdir(parents=True, exist_ok=True)
+    if shutil.which("mount") is None or os.geteuid() != 0:
+        pytest.skip("making a small disk needs root and mount")
+    made = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(path)], capture_output=True)
+    if made.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here: {made.stderr.decode().strip()}")
+    try:
+        yield path
+    finally:
+        subprocess.run(["umount", "-l", str(path)], capture_output=True)
+
+
+def _fill(disk, leave: int) -> None:
+    """Fill ``disk`` but for about ``leave`` bytes."""
+    st = os.statvfs(disk)
+    (disk / "filler").write_bytes(b"\0" * max(0, st.f_bavail * st.f_frsize - leave))
+
+
+def test_a_full_disk_is_one_line_and_no_summary_says_running(tmp_path, capsys):
+    with tiny_disk(tmp_path / "disk") as disk:
+        code = main(["--json", "run", str(DEMO), "--out", str(disk / "m"), *SMALL_MISSION[:-2], "--set", "output.rrd=true"])
+        err = capsys.readouterr().err
+        assert code == 2, err
+        assert err.startswith("error: ") and err.count("\n") == 1 and "No space left on device" in err
+        summary = disk / "m" / "summary.json"
+        assert not summary.exists() or json.loads(summary.read_text())["status"] == "FAILED"
+
+
+def test_a_full_disk_during_a_sweep_keeps_the_store_and_says_so(tmp_path, capsys, sweep_file):
+    spec = sweep_file(stages="[1, 2, 3]")
+    with tiny_disk(tmp_path / "disk", "2m") as disk:
+        _fill(disk, 48_000)
+        code = main(["--json", "sweep", str(spec), "--out", str(disk / "s"), "--workers", "1"])
+        err = capsys.readouterr().err
+        assert code == 2 and err.startswith("error: ") and err.count("\n") == 1, err
+        assert "Traceback" not in err and ("disk" in err or "No space left" in err)
+
+
+@contextmanager
+def read_only(path):
+    """``path`` remounted read-only (root ignores file modes, so a bind mount is the honest way)."""
+    if os.geteuid() != 0:
+        os.chmod(path, 0o555)
+        yield path
+        os.chmod(path, 0o755)
+        return
+    made = subprocess.run(["mount", "--bind", str(path), str(path)], capture_output=True)
+    if made.returncode != 0:
+        pytest.skip(f"cannot bind-mount here: {made.stderr.decode().strip()}")
+    try:
+        if subprocess.run(["mount", "-o", "remount,ro,bind", str(path)], capture_output=True).returncode != 0:
+            pytest.skip("cannot remount read-only here")
+        yield path
+    finally:
+        subprocess.run(["umount", "-l", str(path)], capture_output=True)
+
+
+def test_status_and_report_read_a_store_in_a_read_only_folder(tmp_path, sweep_file, capsys):
+    """Regression: 'sweep status' on a valid store in a read-only folder said it was not a usable store."""
+    spec = sweep_file()
+    out = tmp_path / "out"
+    assert main(["sweep", str(spec), "--out", str(out), "--workers", "1"]) == 0
+    capsys.readouterr()
+    with read_only(out):
+        assert main(["--json", "sweep", "status", str(spec), "--out", str(out)]) == 0
+        st = json.loads(capsys.readouterr().out)
+        assert st["done"] == 8 and st["pending"] == 0
+        assert main(["report", str(spec), "--out", str(out), "--to", str(tmp_path / "elsewhere")]) == 0
+        assert (tmp_path / "elsewhere" / "runs.csv").exists()
+        assert main(["report", str(spec), "--out", str(out)]) == 2  # its own report folder cannot be written
+        err = capsys.readouterr().err
+        assert err.startswith("error: ") and "report" in err and "Read-only file system" in err
