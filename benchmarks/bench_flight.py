@@ -32,7 +32,7 @@ def main() -> None:
     for label, with_plant in (("empty world", False), ("with the bundled plant", True)):
         with SimWorld() as w:
             if with_plant:
-                w.load_plant(cloud.crop_classes(PLANT_CLASSES + (TABLE,)))
+                w.load_plant(cloud)
             else:
                 w.add_ground(0.0)
             q = QuadrotorBody(w, p, wps[0].position)

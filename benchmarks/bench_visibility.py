@@ -34,7 +34,7 @@ def main() -> None:
     cands = quarter_cylinder(*small.bounds())
     with tempfile.TemporaryDirectory() as cache, SimWorld() as world:
         t = time.perf_counter()
-        world.load_plant(small_full.voxel_downsample(0.0015).crop_classes(PLANT_CLASSES + (TABLE,)), cache_dir=cache)
+        world.load_plant(small_full.voxel_downsample(0.0015), cache_dir=cache)
         print(f"world: {len(world.plant.body_leaf)} bodies built in {time.perf_counter() - t:.1f} s (cold mesh cache)")
         for name, cloud, n in (("~100 k", small, 6), ("~1 M", big, 3)):
             hpr = HPRVisibility(cloud.points, cache_dir=False)

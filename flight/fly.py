@@ -98,9 +98,12 @@ def _describe_hit(world, uid: int) -> str:
         return "ground"
     plant = getattr(world, "plant", None)
     if plant is not None and uid in plant.body_organ:
+        from leafnbv.sim.plant.cloud import CLASS_NAMES
+
         cls, inst = plant.body_organ[uid]
         leaf = plant.body_leaf.get(uid, -1)
-        return f"leaf {leaf} (class {cls}, instance {inst})" if leaf >= 0 else f"organ class {cls} instance {inst}"
+        what = f"leaf {leaf}" if leaf >= 0 else CLASS_NAMES.get(cls, "organ")
+        return f"{what} (class {cls}, instance {inst})"
     return f"body {uid}"
 
 

@@ -14,6 +14,8 @@ from typing import Literal, get_args
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from leafnbv.errors import LeafnbvError
+
 BudgetName = Literal["B1", "B2", "B3"]
 """The paper's travel budgets (:func:`budgets`)."""
 BUDGET_NAMES: tuple[str, ...] = get_args(BudgetName)
@@ -52,6 +54,12 @@ class View:
         return t
 
 
+class ViewsError(LeafnbvError, ValueError):
+    """No candidate view can be placed (the plant is below the lowest height a vehicle may fly, ...)."""
+
+
+MIN_ALTITUDE = 0.06
+"""Metres, default lowest height of a candidate view above the ground or table (see ``CylinderParams``)."""
 MAX_VIEWS = 200
 """Candidates at the most: the receding horizon scores up to M^w sequences a step (M = 200, w = 3: 8 M)."""
 
@@ -73,8 +81,14 @@ class CylinderParams:
     look_at: Literal["centre", "horizontal"] = "centre"
     """"centre": every camera faces the box centre; "horizontal": cameras look level at the axis."""
     start: tuple[int, int] = (0, 0)
-    """(column, row) of the start view s1.  Default: the first column's lowest row,
-    the corner of the sector a UAV reaches first from the field aisle."""
+    """(column, row) of the start view s1, the row counted among the rows that remain.  Default: the first
+    column's lowest row, the corner of the sector a UAV reaches first from the field aisle."""
+    min_altitude: float = MIN_ALTITUDE
+    """Metres: candidate views stay at least this high above the ground or table, where a vehicle's body and
+    its rotor wash clear the surface (the default is sized for the default vehicle; see scenarios' [views])."""
+    low_rows: Literal["lift", "drop"] = "lift"
+    """Rows that would lie below ``ground + min_altitude``: "lift" spreads the rows from there to the plant's
+    top; "drop" leaves them out."""
 
     def __post_init__(self):
         if self.n_columns < 1 or self.n_rows < 1:
@@ -89,6 +103,10 @@ class CylinderParams:
             raise ValueError(f"radius_factor must be in (0, 10] (times the plant's XY extent), got {self.radius_factor}")
         if not 0 <= self.standoff <= 10:
             raise ValueError(f"standoff must be in [0, 10] metres, got {self.standoff}")
+        if not 0 <= self.min_altitude <= 5:
+            raise ValueError(f"min_altitude must be in [0, 5] metres, got {self.min_altitude}")
+        if self.low_rows not in ("lift", "drop"):
+            raise ValueError(f"low_rows must be 'lift' or 'drop', got {self.low_rows!r}")
         if self.look_at not in ("centre", "horizontal"):
             raise ValueError(f"look_at must be 'centre' or 'horizontal', got {self.look_at!r}")
         c, r = self.start
@@ -141,23 +159,33 @@ def look_at_rotation(position: np.ndarray, target: np.ndarray, up=(0.0, 0.0, 1.0
     return np.stack([right, down, fwd], axis=1)
 
 
-def quarter_cylinder(bounds_lo: np.ndarray, bounds_hi: np.ndarray, params: CylinderParams = CylinderParams()) -> CandidateSet:
+def quarter_cylinder(bounds_lo: np.ndarray, bounds_hi: np.ndarray, params: CylinderParams = CylinderParams(),
+                     ground_z: float | None = None) -> CandidateSet:
     """Candidate views facing the plant from a cylinder sector.
 
     Args:
         bounds_lo, bounds_hi: (3,) metres, the plant's axis-aligned box (plant
             classes; the table is not part of the plant).
+        ground_z: metres, the height of the ground or table the plant stands on; rows below
+            ``ground_z + params.min_altitude`` are lifted or dropped (``params.low_rows``).  None: the
+            paper's rows over the plant's whole Z range.
 
-    Views are ordered column-major: ``index = column * n_rows + row``, column 0
-    at the first azimuth, row 0 at the bottom of the plant's Z range.
+    Views are ordered column-major: ``index = column * rows + row``, column 0
+    at the first azimuth, row 0 the lowest row kept.
+
+    Raises:
+        ViewsError: no candidate is reachable (the plant's top is below the lowest height allowed).
     """
     lo, hi = np.asarray(bounds_lo, float), np.asarray(bounds_hi, float)
     centre = 0.5 * (lo + hi)
     radius = params.radius_factor * max(hi[0] - lo[0], hi[1] - lo[1]) + params.standoff
     if radius <= 0:
-        raise ValueError("the plant's box has no XY extent: cannot place a cylinder around it")
+        raise ViewsError("the plant's box has no XY extent: cannot place a cylinder around it")
+    zs = _rows(lo[2], hi[2], params, ground_z)
+    if params.start[1] >= len(zs):
+        raise ViewsError(f"views.start row {params.start[1]} but only {len(zs)} row(s) remain above ground "
+                         f"+ min_altitude")
     az = np.radians(np.linspace(params.arc_deg[0], params.arc_deg[1], params.n_columns))
-    zs = np.linspace(lo[2], hi[2], params.n_rows) if params.n_rows > 1 else np.array([centre[2]])
     views = []
     for c, a in enumerate(az):
         for r, z in enumerate(zs):
@@ -165,8 +193,30 @@ def quarter_cylinder(bounds_lo: np.ndarray, bounds_hi: np.ndarray, params: Cylin
             target = centre if params.look_at == "centre" else np.array([centre[0], centre[1], z])
             rot = look_at_rotation(pos, target)
             views.append(View(len(views), pos, matrix_to_quat(rot), float(a), c, r))
-    start = params.start[0] * params.n_rows + params.start[1]
+    start = params.start[0] * len(zs) + params.start[1]
     return CandidateSet(tuple(views), centre, float(radius), start, params)
+
+
+def _rows(z_lo: float, z_hi: float, params: CylinderParams, ground_z: float | None) -> np.ndarray:
+    """Heights of the candidate rows, metres: the paper's spread over [z_lo, z_hi], then the floor applied."""
+    if params.n_rows == 1:
+        zs = np.array([0.5 * (z_lo + z_hi)])
+    else:
+        zs = np.linspace(z_lo, z_hi, params.n_rows)
+    if ground_z is None:
+        return zs
+    floor = ground_z + params.min_altitude
+    if z_hi < floor - 1e-9:
+        raise ViewsError(f"no candidate view is reachable: the plant's top ({z_hi:.3f} m) is below the ground "
+                         f"({ground_z:.3f} m) + views.min_altitude ({params.min_altitude:.3f} m)")
+    if params.low_rows == "drop":
+        kept = zs[zs >= floor - 1e-9]
+        if len(kept) == 0:  # pragma: no cover - z_hi >= floor keeps the top row
+            raise ViewsError("no candidate row lies above ground + views.min_altitude")
+        return kept
+    if z_lo >= floor:
+        return zs
+    return np.linspace(floor, z_hi, params.n_rows) if params.n_rows > 1 else np.array([max(floor, zs[0])])
 
 
 def distance_matrix(positions: np.ndarray) -> np.ndarray:

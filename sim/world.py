@@ -1,14 +1,18 @@
-"""The pybullet world: ground, the plant as static mesh bodies, and a place for the vehicle.
+"""The pybullet world: ground, the plant and its scene as static mesh bodies, and a place for the vehicle.
 
 :class:`SimWorld` owns exactly one pybullet client and passes its
 ``physicsClientId`` on every call; it is a context manager that always
-disconnects.  The plant is loaded as one static body per leaf (double-sided
-OBJ, concave triangle-mesh collision) plus one body per other organ (stems,
-crown, flowers, berries), all meshed from the labelled cloud by
-:mod:`sim.meshing`.  ``body_leaf`` maps a body uid to its dense leaf index
-(-1 for organs that are not leaves), which is how segmentation pixels are
-labelled.  The vehicle body is added later by the flight layer through
-:meth:`SimWorld.add_body`.
+disconnects.  :meth:`SimWorld.load_plant` takes a whole labelled scan and
+loads one static body per leaf (double-sided OBJ, concave triangle-mesh
+collision), one per other plant organ (stems, crown, flowers, berries), one
+per scene object (class 7: pot, supports, other; class 6 background only if
+asked), and a ground plane at the table's height (or the scan's lowest
+point).  Leaves are meshed by :mod:`leafnbv.sim.plant.meshing`; organs and
+scene objects are built of small closed blobs on a voxel grid.  ``body_leaf``
+maps a body uid to its dense leaf index (-1 for everything that is not a
+leaf), which is how segmentation pixels are labelled: scene bodies occlude
+and collide, but are never scored as leaves.  The vehicle body is added later
+by the flight layer through :meth:`SimWorld.add_body`.
 """
 
 from __future__ import annotations
@@ -20,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from leafnbv.sim.plant.meshing import LeafMesh, MeshParams, blob_mesh, default_cache_dir, mesh_leaf_cached, write_obj
-from leafnbv.sim.plant.cloud import LEAF_CLASSES, PLANT_CLASSES, TABLE, PlantCloud
+from leafnbv.sim.plant.cloud import BACKGROUND, LEAF_CLASSES, PLANT_CLASSES, SCENE_CLASSES, PlantCloud
 
 
 @dataclass(frozen=True)
@@ -40,6 +44,11 @@ class WorldParams:
     """Non-leaf organs with fewer points are left out of the world (too small to occlude)."""
     organ_voxel: float = 0.003
     """Non-leaf organs (stems, crown, flowers, berries) are built of octahedra on this voxel grid, metres."""
+    scene_voxel: float = 0.004
+    """Scene objects (pot, supports) are built of overlapping octahedra on this grid, metres: closed enough
+    that a camera cannot see through a pot wall."""
+    background: bool = False
+    """Load background points (class 6) as bodies too."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -47,16 +56,18 @@ class PlantBodies:
     """What the world holds of the plant.
 
     Attributes:
-        body_leaf: body uid -> dense leaf index (-1: a non-leaf organ).
-        body_organ: body uid -> (class, instance) of the organ.
+        body_leaf: body uid -> dense leaf index (-1: not a leaf).
+        body_organ: body uid -> (class, instance) of the organ or scene object.
         leaf_meshes: the render mesh of each leaf, in dense leaf order.
         ground_z: height of the ground plane, metres (NaN if none).
+        scene_meshes: (class, instance, vertices (V, 3) metres world, triangles (T, 3)) of each scene body.
     """
 
     body_leaf: dict[int, int]
     body_organ: dict[int, tuple[int, int]]
     leaf_meshes: tuple[LeafMesh, ...]
     ground_z: float
+    scene_meshes: tuple = ()
 
 
 class SimWorld:
@@ -115,16 +126,18 @@ class SimWorld:
         return int(uid_factory(self.pb, self.client))
 
     def load_plant(self, cloud: PlantCloud, cache_dir: Path | None = None, progress: bool = False) -> PlantBodies:
-        """Mesh and load every leaf and organ of ``cloud``; returns (and keeps) the body map."""
+        """Mesh and load every leaf, organ and scene object of the labelled scan ``cloud`` (metres, world);
+        returns (and keeps) the body map."""
         cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
         obj_dir = cache / "bodies"
         mp = self.params.mesh
-        body_leaf, body_organ, meshes = {}, {}, []
+        body_leaf, body_organ, meshes, scene = {}, {}, [], []
         organs = []
         for k, idx in enumerate(cloud.leaf_slices()):
             cls, inst = (int(x) for x in cloud.leaf_keys[k])
             organs.append((k, cls, inst, cloud.points[idx]))
-        other = np.isin(cloud.class_ids, PLANT_CLASSES) & ~np.isin(cloud.class_ids, LEAF_CLASSES)
+        scene_classes = SCENE_CLASSES + ((BACKGROUND,) if self.params.background else ())
+        other = np.isin(cloud.class_ids, PLANT_CLASSES + scene_classes) & ~np.isin(cloud.class_ids, LEAF_CLASSES)
         keys = np.unique(np.stack([cloud.class_ids[other], cloud.instance_ids[other]], 1), axis=0)
         for cls, inst in keys:
             pts = cloud.points[other & (cloud.class_ids == cls) & (cloud.instance_ids == inst)]
@@ -140,8 +153,12 @@ class SimWorld:
                 m = mesh_leaf_cached(pts, mp, cache)
                 meshes.append(m)
                 if m.method == "none":
-                    continue
+                    continue  # unmeshable (degenerate points): the world goes on without this leaf's body
                 v, f, two_sided = m.vertices, m.triangles, True
+            elif cls in scene_classes:
+                v, f = blob_mesh(pts, self.params.scene_voxel, 0.9 * self.params.scene_voxel)
+                two_sided = False
+                scene.append((cls, inst, v, f))
             else:
                 v, f = blob_mesh(pts, self.params.organ_voxel, 0.6 * self.params.organ_voxel)
                 two_sided = False
@@ -149,14 +166,14 @@ class SimWorld:
             path = obj_dir / f"{h}.obj"
             if not path.exists():
                 write_obj(path, v, f, two_sided=two_sided)
-            rgba = (0.25, 0.55, 0.2, 1.0) if leaf >= 0 else (0.45, 0.4, 0.25, 1.0)
+            rgba = (0.25, 0.55, 0.2, 1.0) if leaf >= 0 else (
+                (0.3, 0.3, 0.33, 1.0) if cls in scene_classes else (0.45, 0.4, 0.25, 1.0))
             uid = self.add_mesh_body(path, rgba)
             body_leaf[uid] = leaf
             body_organ[uid] = (cls, inst)
         ground_z = float("nan")
         if self.params.ground:
-            table = cloud.points[cloud.class_ids == TABLE]
-            ground_z = float(np.median(table[:, 2])) if len(table) else float(cloud.points[:, 2].min())
+            ground_z = cloud.ground_z()
             self.add_ground(ground_z)
-        self.plant = PlantBodies(body_leaf, body_organ, tuple(meshes), ground_z)
+        self.plant = PlantBodies(body_leaf, body_organ, tuple(meshes), ground_z, tuple(scene))
         return self.plant

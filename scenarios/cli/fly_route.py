@@ -35,7 +35,7 @@ def fly_route(cloud: PlantCloud, sequence, scenario: MissionScenario = MissionSc
     chords = [geo.chord(a, b) for a, b in zip(sequence[:-1], sequence[1:])]
     t_plan = time.perf_counter() - t0
     with SimWorld() as world:
-        world.load_plant(cloud.crop_classes(PLANT_CLASSES + (TABLE,)))
+        world.load_plant(cloud)
         start = plan.stops[0]
         body = QuadrotorBody(world, geo.vehicle, start.position, start.yaw)
         body.set_gimbal(start.pitch)

@@ -83,6 +83,26 @@ class RoutingSection:
 
 
 @dataclass(frozen=True)
+class PadSection:
+    """The home pad: a mission starts landed on it, takes off to s1, flies the tour and lands back on it."""
+
+    azimuth_offset_deg: Annotated[float, Range(ge=-180, le=180)] = 0.0
+    """Degrees about the plant's axis from s1's azimuth (0: straight out from s1, on the aisle side)."""
+    outside: Annotated[float, Range(ge=0, le=5)] = 0.10
+    """Metres between the candidate cylinder and the pad's centre."""
+    charge: bool = False
+    """Charge the take-off and landing to the budget too (the paper charges the closed tour only)."""
+
+
+@dataclass(frozen=True)
+class SceneSection:
+    """What of the scan besides the plant is in the world."""
+
+    background: bool = False
+    """Background points (class 6) become bodies too (pot, supports and other objects, class 7, always do)."""
+
+
+@dataclass(frozen=True)
 class OutputSection:
     rrd: bool = True
     figure: bool = True
@@ -101,6 +121,8 @@ class MissionScenario:
     camera: CameraSection = field(default_factory=CameraSection)
     vehicle: VehicleSection = field(default_factory=VehicleSection)
     routing: RoutingSection = field(default_factory=RoutingSection)
+    pad: PadSection = field(default_factory=PadSection)
+    scene: SceneSection = field(default_factory=SceneSection)
     metrics: MetricsSection = field(default_factory=MetricsSection)
     output: OutputSection = field(default_factory=OutputSection)
 
@@ -123,6 +145,8 @@ class ClosedLoopGrid:
     camera: CameraSection = field(default_factory=CameraSection)
     vehicle: VehicleSection = field(default_factory=VehicleSection)
     routing: RoutingSection = field(default_factory=RoutingSection)
+    pad: PadSection = field(default_factory=PadSection)
+    scene: SceneSection = field(default_factory=SceneSection)
     metrics: MetricsSection = field(default_factory=MetricsSection)
     output: OutputSection = field(default_factory=OutputSection)
     run: RunSection = field(default_factory=RunSection)

@@ -55,7 +55,7 @@ def _start_vehicle(s: MissionScenario, cloud, points, port: int, home: Home, fau
         rng = np.random.default_rng(seed)
         noise = NoiseModel(sigma_per_m2=s.camera.sigma_per_m2) if s.camera.noise else None
         with SimWorld() as world:
-            world.load_plant(cloud.crop_classes(PLANT_CLASSES + (TABLE,)))
+            world.load_plant(cloud)
             start = points[0]
             body = QuadrotorBody(world, vehicle_params, start.position, start.yaw)
             body.set_gimbal(start.pitch)

@@ -2,12 +2,19 @@
 
 Built once per (scenario, plant) by :func:`mission_geometry`, so every
 command that flies or exports candidate views plans over the same views,
-with the same vehicle and the same collision-safe routes.
+with the same vehicle and the same collision-safe routes.  The obstacle is
+the plant and the scene around it (pot, supports; background if the scenario
+loads it), so routes keep clear of both; candidate rows keep the scenario's
+minimum altitude above the ground or table.  The home pad lies on the ground
+beside the plant, outside the candidate cylinder: take-off climbs straight up
+from it to s1's height and routes to s1; landing is the way back.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+
+import dataclasses
 
 import numpy as np
 
@@ -16,7 +23,7 @@ from leafnbv.flight.routing import Obstacle, RoutingParams, routed_distances
 from leafnbv.flight.trajectory import Limits, Waypoint, camera_waypoint
 from leafnbv.planner.views import CandidateSet, quarter_cylinder
 from leafnbv.scenarios.config.mission import MissionScenario
-from leafnbv.sim.plant.cloud import PLANT_CLASSES, PlantCloud
+from leafnbv.sim.plant.cloud import BACKGROUND, PLANT_CLASSES, SCENE_CLASSES, PlantCloud
 from leafnbv.sim.quadrotor import QuadParams, preset
 
 
@@ -41,10 +48,37 @@ class MissionGeometry:
     routing: RoutingParams
     waypoints: tuple[Waypoint, ...]
     routed: np.ndarray
+    ground_z: float
+    """Metres: the ground or table the plant stands on."""
+    pad: Waypoint
+    """The body at rest on the home pad (touchdown height), facing the plant."""
+    unsafe: tuple[int, ...] = ()
+    """Candidates where the vehicle's body would be closer to the plant or scene than ``view_clearance``."""
+    s1_note: str = ""
+    """Why s1 is not the paper's (its view was unsafe), if it is not."""
 
     @property
     def limits(self) -> Limits:
         return limits_of(self.vehicle)
+
+    def pad_top(self) -> Waypoint:
+        """Above the pad at s1's height: where take-off ends its climb and landing begins its descent."""
+        s1 = self.waypoints[self.cands.start]
+        return Waypoint(np.array([self.pad.position[0], self.pad.position[1], s1.position[2]]), s1.yaw, s1.pitch)
+
+    def takeoff(self) -> RoutePlan:
+        """From the pad straight up to s1's height, then a safe route to s1."""
+        s1 = self.waypoints[self.cands.start]
+        climb = plan_route([self.pad, self.pad_top()], self.obstacle, self.limits, self.routing)
+        over = plan_route([self.pad_top(), s1], self.obstacle, self.limits, self.routing)
+        return RoutePlan((self.pad, s1), climb.legs + over.legs, (len(climb.legs) + len(over.legs) - 1,))
+
+    def landing(self) -> RoutePlan:
+        """From s1 along a safe route to above the pad, then straight down to touchdown."""
+        s1 = self.waypoints[self.cands.start]
+        over = plan_route([s1, self.pad_top()], self.obstacle, self.limits, self.routing)
+        down = plan_route([self.pad_top(), self.pad], self.obstacle, self.limits, self.routing)
+        return RoutePlan((s1, self.pad), over.legs + down.legs, (len(over.legs) + len(down.legs) - 1,))
 
     def route(self, sequence) -> RoutePlan:
         """Collision-safe Ruckig legs visiting the candidates ``sequence`` (indices) in order."""
@@ -55,15 +89,53 @@ class MissionGeometry:
         return float(np.linalg.norm(self.cands.views[b].position - self.cands.views[a].position))
 
 
+def scene_points(cloud: PlantCloud, s: MissionScenario) -> np.ndarray:
+    """(K, 3) metres world: what besides the plant the vehicle must keep clear of (the world loads it too)."""
+    classes = SCENE_CLASSES + ((BACKGROUND,) if s.scene.background else ())
+    return cloud.points[np.isin(cloud.class_ids, classes)]
+
+
+def touchdown_height(vehicle: QuadParams) -> float:
+    """Metres of the body centre above the pad when landed: the collision box's half height and 5 mm."""
+    half = getattr(vehicle, "collision_half_extents", (0.055, 0.055, 0.01))[2]
+    return float(half) + 0.005
+
+
 def mission_geometry(s: MissionScenario, cloud: PlantCloud) -> MissionGeometry:
-    """The geometry of scenario ``s`` on the full labelled ``cloud`` (metres, world)."""
+    """The geometry of scenario ``s`` on the full labelled scan ``cloud`` (metres, world)."""
     model = cloud.crop_classes(PLANT_CLASSES)
     model = model.voxel_downsample(s.plant.voxel) if s.plant.voxel else model
-    cands = quarter_cylinder(*model.bounds(), s.views)
+    ground = cloud.ground_z()
+    cands = quarter_cylinder(*model.bounds(), s.views, ground_z=ground)
     vehicle = preset(s.vehicle.preset, max_speed=s.vehicle.max_speed, max_accel=s.vehicle.max_accel,
                      max_jerk=s.vehicle.max_jerk)
-    obstacle = Obstacle.from_points(model.points, cands.centre[:2])
+    scene = scene_points(cloud, s)
+    obstacle = Obstacle.from_points(np.vstack([model.points, scene]) if len(scene) else model.points, cands.centre[:2])
     rparams = RoutingParams(clearance=s.routing.clearance)
     wps = tuple(camera_waypoint(v.position, v.forward, vehicle.camera_offset) for v in cands.views)
     routed = routed_distances(np.array([w.position for w in wps]), obstacle, rparams)
-    return MissionGeometry(model, cands, vehicle, obstacle, rparams, wps, routed)
+    cands, unsafe, note = _safe_start(cands, wps, obstacle, s.routing.view_clearance)
+    s1 = cands.views[cands.start]
+    az = s1.azimuth + np.radians(s.pad.azimuth_offset_deg)
+    r = cands.radius + s.pad.outside
+    pad_xy = cands.centre[:2] + r * np.array([np.cos(az), np.sin(az)])
+    pad = Waypoint(np.array([pad_xy[0], pad_xy[1], ground + touchdown_height(vehicle)]), wps[cands.start].yaw, 0.0)
+    return MissionGeometry(model, cands, vehicle, obstacle, rparams, wps, routed, ground, pad, unsafe, note)
+
+
+def _safe_start(cands: CandidateSet, wps, obstacle: Obstacle, clearance: float):
+    """``(cands, unsafe, note)``: the views a body cannot reach, and s1 moved up its column to the lowest
+    reachable row when the paper's s1 is not reachable (a plant in a pot puts the lowest row by the rim)."""
+    body_clear = obstacle.tree.query(np.array([w.position for w in wps]), k=1)[0]
+    unsafe = tuple(int(i) for i in np.flatnonzero(body_clear < clearance))
+    s1 = cands.views[cands.start]
+    if cands.start not in unsafe:
+        return cands, unsafe, ""
+    column = sorted((v for v in cands.views if v.column == s1.column and v.row > s1.row), key=lambda v: v.row)
+    for v in column:
+        if v.index not in unsafe:
+            note = (f"the paper's s1 (view {s1.index}, row {s1.row}) puts the body {body_clear[s1.index]:.3f} m from "
+                    f"the plant or scene (routing.view_clearance = {clearance} m): s1 is view {v.index}, row {v.row}")
+            return dataclasses.replace(cands, start=v.index), unsafe, note
+    return cands, unsafe, (f"no view of s1's column {s1.column} keeps the body {clearance} m from the plant or scene "
+                           f"(closest: {body_clear[[v.index for v in [s1, *column]]].max():.3f} m)")

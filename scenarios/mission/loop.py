@@ -9,8 +9,13 @@
    go into the reconstruction as they are, and, matched to the model cloud
    (KD-tree within a tolerance), update the planner's state.
 5. The flown length is charged.  When nothing is affordable the vehicle flies
-   home to s1 and descends to land.  A collision or other flight failure ends
-   the mission with its status, keeping what was observed.
+   home to s1, closing the paper's tour, and lands on the home pad.  A
+   collision or other flight failure ends the mission with its status,
+   keeping what was observed.
+
+The mission starts landed on the home pad beside the plant and takes off to
+s1; take-off and landing are reported apart from the tour and charged only
+if the scenario says so (``[pad] charge``).
 """
 
 from __future__ import annotations
@@ -23,7 +28,6 @@ from scipy.spatial import cKDTree
 
 from leafnbv.flight.control import GeometricController
 from leafnbv.flight.fly import OK, FlightLog, FlyParams, fly
-from leafnbv.flight.trajectory import Waypoint, plan_leg
 from leafnbv.planner.methods import make_policy
 from leafnbv.planner.policies import PlanningProblem
 from leafnbv.planner.state import ObservationState
@@ -32,7 +36,7 @@ from leafnbv.planner.visibility import Frustum, HPRVisibility, RenderedVisibilit
 from leafnbv.scenarios.config.mission import MissionScenario
 from leafnbv.scenarios.evaluation.metrics import f1_score
 from leafnbv.scenarios.mission.geometry import MissionGeometry, mission_geometry
-from leafnbv.scenarios.mission.record import MissionRecord, MissionStatus, Step
+from leafnbv.scenarios.mission.record import MissionRecord, MissionStatus, Step, Transit
 from leafnbv.sim.camera import Intrinsics, NoiseModel, render
 from leafnbv.sim.plant.cloud import LEAF, PLANT_CLASSES, TABLE, PlantCloud
 from leafnbv.sim.quadrotor import QuadrotorBody, WindParams
@@ -42,8 +46,6 @@ from leafnbv.sim.world import SimWorld
 RECON_VOXEL = 0.001
 """Metres: every frame's points are merged into the reconstruction on this grid (a frame holds
 ~50 k points and frames overlap; the merged cloud keeps the scan's 1 mm density)."""
-LANDING_HEIGHT = 0.05
-"""Metres above the ground where the descent ends."""
 
 
 def intrinsics_of(s: MissionScenario) -> Intrinsics:
@@ -104,7 +106,7 @@ class Mission:
             self.sim_t = float(log.t[-1])
         return log
 
-    def capture(self, view: int, log: FlightLog, planned: float, chord: float) -> Step:
+    def capture(self, view: int, log: FlightLog, planned: float, chord: float, flown: float | None = None) -> Step:
         """Render at the pose reached, add what was seen to the reconstruction and the state; the step's record."""
         rec, s = self.rec, self.scenario
         with rec.timings.part("rendering"):
@@ -126,7 +128,8 @@ class Mission:
         leaf_model = rec.model.leaf_index >= 0
         step = Step(
             step=len(rec.steps), view=int(view), sim_time_s=self.sim_t, chord_m=chord, planned_m=planned,
-            flown_m=log.flown_length, flown_total_m=rec.flown_total, budget_used=rec.flown_total / rec.budget,
+            flown_m=log.flown_length if flown is None else flown, flown_total_m=rec.flown_total,
+            budget_used=rec.charged / rec.budget,
             pose_error_m=float(np.linalg.norm(cam[:3, 3] - rec.cands.views[view].position)),
             max_tracking_error_m=float(log.tracking_error.max()) if len(log.t) else 0.0,
             frame_points=int(len(pts)), new_model_points=int(np.sum(~before.observed[idx] & leaf_model[idx])),
@@ -137,21 +140,33 @@ class Mission:
         rec.sequence.append(int(view))
         return step
 
+    def transit(self, phase: str, plan) -> FlightLog:
+        """Fly the take-off or the landing; recorded on its own (not the tour's)."""
+        log = self.fly(plan.legs, settle_after={plan.stop_leg_end[-1]})
+        err = float(log.tracking_error.max()) if len(log.t) else 0.0
+        done = Transit(phase, plan.planned_length, log.flown_length, self.sim_t, err, str(log.status))
+        setattr(self.rec, phase, done)
+        return log
+
+    def reserve(self) -> float:
+        """Metres to keep for the landing when the scenario charges it."""
+        return self.geo.landing().planned_length if self.rec.charge_transits else 0.0
+
     def fly_home(self) -> None:
-        """Back to s1 along a safe route, then down to land; ends the mission's status."""
+        """Close the tour at s1 along a safe route, then land on the home pad; ends the mission's status."""
         rec, geo = self.rec, self.geo
         s1 = geo.cands.start
-        legs = list(geo.route([rec.sequence[-1], s1]).legs) if rec.sequence[-1] != s1 else []
-        home = geo.waypoints[s1]
-        ground = self.world.plant.ground_z if self.world.plant is not None else 0.0
-        land = Waypoint(np.array([home.position[0], home.position[1], ground + LANDING_HEIGHT]), home.yaw, 0.0)
-        legs.append(plan_leg(home, land, geo.limits))
-        log = self.fly(legs, settle_after={len(legs) - 1})
-        rec.landing_flown = log.legs[-1].flown_length if len(log.legs) == len(legs) else 0.0
+        if rec.sequence[-1] != s1:
+            back = geo.route([rec.sequence[-1], s1])
+            log = self.fly(back.legs, settle_after={back.stop_leg_end[-1]})
+            if log.status != OK:
+                rec.status, rec.detail = MissionStatus(log.status.value), f"flying back to s1: {log.hit}"
+                return
+        log = self.transit("landing", geo.landing())
         if log.status != OK:
-            rec.status, rec.detail = MissionStatus(log.status.value), f"flying home: {log.hit}"
+            rec.status, rec.detail = MissionStatus(log.status.value), f"landing: {log.hit}"
         elif rec.status == MissionStatus.RUNNING:
-            over = rec.flown_tour - rec.budget
+            over = rec.charged - rec.budget
             rec.status = MissionStatus.COMPLETED if over <= 1e-9 else MissionStatus.BUDGET_EXCEEDED
             if over > 1e-9:
                 rec.detail = f"the closed tour flew {over:.3f} m over the budget"
@@ -177,21 +192,19 @@ def run_mission(s: MissionScenario, cloud: PlantCloud, on_step=None, progress: b
     t0 = time.perf_counter()
     geo = mission_geometry(s, cloud)
     model, cands = geo.model, geo.cands
-    rec = MissionRecord(s, cloud.name, model, cands, budgets(cands.radius)[s.planner.budget])
+    rec = MissionRecord(s, cloud.name, model, cands, budgets(cands.radius)[s.planner.budget],
+                        charge_transits=s.pad.charge)
     if on_start:
         on_start(rec)
-    # the paper's cylinder puts some views where a real vehicle's body would be inside the foliage
-    body_clear = geo.obstacle.tree.query(np.array([w.position for w in geo.waypoints]), k=1)[0]
-    rec.unsafe_views = tuple(int(i) for i in np.flatnonzero(body_clear < s.routing.view_clearance))
+    # the paper's cylinder puts some views where a real vehicle's body would be inside the foliage or the pot
+    rec.unsafe_views, rec.s1_note = geo.unsafe, geo.s1_note
     if cands.start in rec.unsafe_views:
-        rec.status = MissionStatus.UNSAFE_START
-        rec.detail = (f"the start view s1 = {cands.start} puts the body {body_clear[cands.start]:.3f} m from the plant "
-                      f"(routing.view_clearance = {s.routing.view_clearance} m)")
+        rec.status, rec.detail = MissionStatus.UNSAFE_START, geo.s1_note
         rec.timings.setup = time.perf_counter() - t0
         return rec
     k = intrinsics_of(s)
     with SimWorld() as world:
-        world.load_plant(cloud.crop_classes(PLANT_CLASSES + (TABLE,)), progress=progress)
+        world.load_plant(cloud, progress=progress)
         rec.leaf_meshes = world.plant.leaf_meshes
         predicted, rendered = _visibility_sets(s, model, cands, WorldRenderer(world, k, model.digest()))
         seen = np.zeros(len(model), bool)
@@ -202,25 +215,28 @@ def run_mission(s: MissionScenario, cloud: PlantCloud, on_step=None, progress: b
         cost = geo.routed * (1.0 + s.planner.reserve_margin)
         problem = PlanningProblem(model.points, model.leaf_index, cands, predicted, rec.budget, dist=cost)
         policy = make_policy(s.planner.method, s.planner.window, s.planner.scoring)
-        start = geo.waypoints[cands.start]
-        body = QuadrotorBody(world, geo.vehicle, start.position, start.yaw, wind=WindParams(sigma=s.vehicle.wind_sigma),
+        pad = geo.pad  # landed on the home pad beside the plant
+        body = QuadrotorBody(world, geo.vehicle, pad.position, pad.yaw, wind=WindParams(sigma=s.vehicle.wind_sigma),
                              rng=np.random.default_rng([s.seed, 1]))
-        body.set_gimbal(start.pitch)
+        body.set_gimbal(geo.waypoints[cands.start].pitch)
         m = Mission(s, geo, rec, world, body, GeometricController(geo.vehicle), FlyParams(), k,
                     NoiseModel(sigma_per_m2=s.camera.sigma_per_m2) if s.camera.noise else None,
                     np.random.default_rng(s.seed), cKDTree(model.points), problem.initial_state())
         rec.timings.setup = time.perf_counter() - t0
-        # settle at s1 and capture there
-        log = m.fly([plan_leg(start, start, geo.limits)])
-        m.capture(cands.start, log, 0.0, 0.0)
+        log = m.transit("takeoff", geo.takeoff())  # settles at s1
+        if log.status != OK:
+            rec.status, rec.detail = MissionStatus(log.status.value), f"taking off: {log.hit}"
+            return rec
+        m.capture(cands.start, log, 0.0, 0.0, flown=0.0)  # the take-off is reported on its own
         if on_step:
             on_step(rec)
         blocked = frozenset(rec.unsafe_views)
+        reserve = m.reserve()
         while rec.status == MissionStatus.RUNNING:
             here = rec.sequence[-1]
             with rec.timings.part("planning"):
                 v = policy.next_view(problem, m.state, here, frozenset(rec.sequence) | blocked,
-                                     rec.budget - rec.flown_total)
+                                     rec.budget - rec.charged - reserve)
             if v is None:
                 break
             plan = geo.route([here, v])
@@ -229,7 +245,7 @@ def run_mission(s: MissionScenario, cloud: PlantCloud, on_step=None, progress: b
                 rec.status, rec.detail = MissionStatus(log.status.value), f"flying to view {v}: {log.hit}"
                 break
             m.capture(int(v), log, plan.planned_length, geo.chord(here, v))
-            if rec.flown_total + geo.routed[v, cands.start] > rec.budget:
+            if rec.charged + geo.routed[v, cands.start] + reserve > rec.budget:
                 rec.status = MissionStatus.BUDGET_EXCEEDED
                 rec.detail = f"after view {v} the flight home no longer fits the budget"
             if on_step:

@@ -58,11 +58,15 @@ def summary(rec, partial: bool) -> dict:
         "views": [r.view for r in steps], "n_views": len(steps),
         "budget_m": rec.budget, "flown_total_m": rec.flown_total,
         "flown_tour_m": rec.flown_tour,
+        "takeoff": asdict(rec.takeoff) if rec.takeoff else None,
+        "landing": asdict(rec.landing) if rec.landing else None,
+        "transits_charged": rec.charge_transits,
         "planned_total_m": rec.planned_total,
+        "planned_tour_m": rec.planned_total - sum(x.planned_m for x in (rec.takeoff, rec.landing) if x),
         "chord_total_m": float(sum(r.chord_m for r in steps)),
         "chord_tour_m": _chord_tour(rec, [r.view for r in steps]),
-        "unsafe_views": list(rec.unsafe_views),
-        "budget_used_pct": 100.0 * rec.flown_tour / rec.budget,
+        "unsafe_views": list(rec.unsafe_views), "s1": int(rec.cands.start), "s1_note": rec.s1_note,
+        "budget_used_pct": 100.0 * rec.charged / rec.budget,
         "legs": [{"view": r.view, "chord_m": r.chord_m, "planned_m": r.planned_m, "flown_m": r.flown_m} for r in steps[1:]],
         "f1": main.get("f1"), "precision": main.get("precision"), "recall": main.get("recall"),
         "f1_sensitivity": f1, "reconstruction_points": int(len(pts)),
@@ -79,7 +83,7 @@ def _chord_tour(rec, views) -> float:
     return tour_cost(distance_matrix(rec.cands.positions), views) if len(views) > 1 else 0.0
 
 
-STEP_COLUMNS = [f.name for f in fields(Step)]
+STEP_COLUMNS = ["phase", *(f.name for f in fields(Step))]
 OUTPUT_FILES = ("summary.json", "steps.csv", "reconstruction.ply", "mission.png", "mission.rrd")
 """What a mission writes into its folder (and ``meshes/leaf_*.obj``)."""
 
@@ -105,8 +109,19 @@ def failure_summary(s, status: str, detail: str) -> dict:
                    "scenario": asdict(s), "views": [], "n_views": 0})
 
 
+def step_rows(rec) -> list[dict]:
+    """``steps.csv``'s rows in flight order: the take-off, one row per view captured, the landing."""
+    def transit(t):
+        return {"phase": t.phase, "planned_m": t.planned_m, "flown_m": t.flown_m, "sim_time_s": t.sim_time_s,
+                "max_tracking_error_m": t.max_tracking_error_m}
+
+    rows = [transit(rec.takeoff)] if rec.takeoff else []
+    rows += [{"phase": "view", **_plain(asdict(r))} for r in rec.steps]
+    return rows + ([transit(rec.landing)] if rec.landing else [])
+
+
 def write_steps(rec, out: Path) -> None:
-    write_csv_atomic(out / "steps.csv", [_plain(asdict(r)) for r in rec.steps], STEP_COLUMNS)
+    write_csv_atomic(out / "steps.csv", step_rows(rec), STEP_COLUMNS)
 
 
 def write_summary(rec, out: Path, partial: bool = False) -> dict:

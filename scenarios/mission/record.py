@@ -68,6 +68,21 @@ class Step:
     """IoU of the planner's predicted leaf points and the camera's at this view."""
 
 
+@dataclass(frozen=True)
+class Transit:
+    """The take-off (pad to s1) or the landing (s1 to the pad): not part of the paper's closed tour."""
+
+    phase: str
+    """"takeoff" or "landing"."""
+    planned_m: float
+    flown_m: float
+    sim_time_s: float
+    """When it ended."""
+    max_tracking_error_m: float
+    status: str
+    """The flight's status ("OK", "COLLISION", ...)."""
+
+
 @dataclass
 class Timings:
     """Wall seconds per part of the mission; :meth:`part` times a block into one of them."""
@@ -116,11 +131,13 @@ class MissionRecord:
     """(G, 3) metres world: the leaf model points the noise-free camera sees from some candidate."""
     timings: Timings = field(default_factory=Timings)
     flown_total: float = 0.0
-    """Metres flown so far (everything, landing included once it happened)."""
+    """Metres flown so far (everything: take-off, tour and landing once they happened)."""
     planned_total: float = 0.0
     """Metres of Ruckig reference planned so far."""
-    landing_flown: float = 0.0
-    """Metres flown by the final descent (not part of the closed tour the budget limits)."""
+    takeoff: Transit | None = None
+    landing: Transit | None = None
+    charge_transits: bool = False
+    """The scenario charges take-off and landing to the budget too ([pad] charge)."""
     predicted_sets: tuple = ()
     """Per candidate, the model points the planner's visibility model predicts (K_v,) int64."""
     rendered_sets: tuple = ()
@@ -132,7 +149,9 @@ class MissionRecord:
     """Views captured, in order (s1 first)."""
     surface: dict | None = None
     unsafe_views: tuple = ()
-    """Candidates excluded because the vehicle's body would touch the plant there."""
+    """Candidates excluded because the vehicle's body would touch the plant or scene there."""
+    s1_note: str = ""
+    """Why s1 is not the paper's (its view was unsafe), if it is not."""
 
     @property
     def reconstruction(self) -> tuple[np.ndarray, np.ndarray]:
@@ -142,6 +161,19 @@ class MissionRecord:
         return self.recon.points, self.recon.instance_ids
 
     @property
+    def takeoff_flown(self) -> float:
+        return self.takeoff.flown_m if self.takeoff else 0.0
+
+    @property
+    def landing_flown(self) -> float:
+        return self.landing.flown_m if self.landing else 0.0
+
+    @property
     def flown_tour(self) -> float:
-        """Metres flown on the closed tour (what the budget limits)."""
-        return self.flown_total - self.landing_flown
+        """Metres flown on the paper's closed tour, s1 back to s1."""
+        return self.flown_total - self.takeoff_flown - self.landing_flown
+
+    @property
+    def charged(self) -> float:
+        """Metres charged to the budget: the tour, plus take-off and landing if the scenario says so."""
+        return self.flown_total if self.charge_transits else self.flown_tour

@@ -76,7 +76,7 @@ def _fly_into(s: MissionScenario, out: Path, rrd, spawn, progress, on_start) -> 
     def on_step(rec):
         write_partial(rec, out)
         if bar is not None:
-            bar.set_postfix(budget=f"{100 * rec.flown_total / rec.budget:.0f}%", status=str(rec.status))
+            bar.set_postfix(budget=f"{100 * rec.charged / rec.budget:.0f}%", status=str(rec.status))
             bar.update(1)
 
     try:

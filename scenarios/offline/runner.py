@@ -83,7 +83,7 @@ def visible_sets(cloud: PlantCloud, model: PlantCloud, cands, s: OfflineScenario
     from leafnbv.sim.world import SimWorld
 
     with SimWorld() as world:
-        world.load_plant(cloud.crop_classes(PLANT_CLASSES + (TABLE,)))
+        world.load_plant(cloud)
         vis = RenderedVisibility(model.points, WorldRenderer(world, Intrinsics.d405(), model.digest()),
                                  s.visibility.tolerance, plant_key=model.digest())
         return tuple(vis.visible(v) for v in cands.views)
@@ -106,7 +106,7 @@ def prepare_plant(spec: dict, s: OfflineScenario) -> PreparedPlant:
     t0 = time.perf_counter()
     cloud = load_cloud(spec)
     model = model_of(cloud, s.plants.voxel)
-    cands = quarter_cylinder(*model.bounds(), s.views)
+    cands = quarter_cylinder(*model.bounds(), s.views, ground_z=cloud.ground_z())
     visible = visible_sets(cloud, model, cands, s)
     seen_any = np.zeros(len(model), bool)
     for v in visible:

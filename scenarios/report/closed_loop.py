@@ -34,7 +34,7 @@ def mission_table(missions: list[tuple[dict, dict]], offline_rows: list[dict] = 
         lines.append(
             f"| {ax['plant']} | {ax['budget']} | {ax['method']} | {f1_off} | "
             f"{100 * (s['f1'] or 0):.2f} | {views_off} / {s['n_views']} | {s['chord_tour_m']:.3f} | "
-            f"{s['planned_total_m']:.3f} | {s['flown_tour_m']:.3f} | {_ratio(s['flown_tour_m'], s['chord_tour_m']):.2f} | "
+            f"{s.get('planned_tour_m', s['planned_total_m']):.3f} | {s['flown_tour_m']:.3f} | {_ratio(s['flown_tour_m'], s['chord_tour_m']):.2f} | "
             f"{s['budget_used_pct']:.1f} % | {s['status']} |")
     return "\n".join(lines) + "\n"
 
@@ -57,7 +57,7 @@ def method_means(missions: list[tuple[dict, dict]], offline_rows: list[dict] = (
             f"| {budget} | {method} | {len(cl)} | {sum(s['status'] == 'COMPLETED' for s in cl)} | {f1_off} | "
             f"{100 * np.mean([s['f1'] or 0 for s in cl]):.2f} | {views_off} / {np.mean([s['n_views'] for s in cl]):.1f} | "
             f"{_mean([_ratio(s['flown_tour_m'], s['chord_tour_m']) for s in cl]):.2f} | "
-            f"{_mean([_ratio(s['flown_tour_m'], s['planned_total_m']) for s in cl]):.3f} | "
+            f"{_mean([_ratio(s['flown_tour_m'], s.get('planned_tour_m', s['planned_total_m'])) for s in cl]):.3f} | "
             f"{np.mean([s['budget_used_pct'] for s in cl]):.1f} % |")
     return "\n".join(lines) + "\n"
 

@@ -18,7 +18,7 @@ import numpy as np
 
 from leafnbv.planner.gains import CentroidGain
 from leafnbv.planner.policies import PlanningProblem, RecedingHorizon, plan
-from leafnbv.planner.views import budgets, quarter_cylinder
+from leafnbv.planner.views import CylinderParams, budgets, quarter_cylinder
 from leafnbv.planner.visibility import Frustum, HPRVisibility, RenderedVisibility
 from leafnbv.scenarios.evaluation.metrics import f1_score
 from leafnbv.sim.renderer import WorldRenderer
@@ -59,14 +59,14 @@ def agreement(hpr: np.ndarray, rendered: np.ndarray, mask: np.ndarray) -> Agreem
 
 def validate_plant(cloud: PlantCloud, out_dir, intrinsics: Intrinsics = Intrinsics.d405(), hpr_radius: float = 50.0,
                    radii=DEFAULT_RADII, tolerance: float = 0.004, voxel: float = 0.0015, rrd: Path | None = None,
-                   planner_effect: bool = True, progress: bool = True) -> dict:
+                   planner_effect: bool = True, progress: bool = True, views: CylinderParams = CylinderParams()) -> dict:
     """Run the whole validation on one plant; write CSVs and ``validation.json`` into ``out_dir``."""
     t0 = time.perf_counter()
     out = Path(out_dir)
     model = cloud.crop_classes(PLANT_CLASSES)
     model = model.voxel_downsample(voxel) if voxel else model
     leaf_mask = model.leaf_index >= 0
-    cands = quarter_cylinder(*model.bounds())
+    cands = quarter_cylinder(*model.bounds(), views, ground_z=cloud.ground_z())
     frustum = Frustum(*intrinsics.fov_deg(), intrinsics.near, intrinsics.far)
     key = model.digest()
     rec = None
@@ -77,7 +77,7 @@ def validate_plant(cloud: PlantCloud, out_dir, intrinsics: Intrinsics = Intrinsi
         rec = rl.open_recording("leafnbv-validate-visibility", rrd)
         rl.log_plant(rec, model.points, model.leaf_index)
     with SimWorld() as world:
-        world.load_plant(cloud.crop_classes(PLANT_CLASSES + (8,)), progress=progress)
+        world.load_plant(cloud, progress=progress)
         renderer = WorldRenderer(world, intrinsics, key)
         # no cache for the two timed models: the ms per view reported are real computations
         rend_model = RenderedVisibility(model.points, renderer, tolerance, cache_dir=False, plant_key=key)

@@ -44,6 +44,9 @@ VALID_CLASSES = frozenset(range(1, 10))
 LEAF_CLASSES = (LEAF, EMERGENT_LEAF)
 #: Classes that belong to the plant (not table, background or other clutter).
 PLANT_CLASSES = (LEAF, STEM, BERRY, FLOWER, CROWN, EMERGENT_LEAF)
+#: Classes of the scene around the plant that a vehicle can hit and a camera cannot see through
+#: (pot, supports and other objects); the table is the ground plane, background is optional.
+SCENE_CLASSES = (OTHER,)
 
 
 def _pack_label(class_ids: np.ndarray, instance_ids: np.ndarray) -> np.ndarray:
@@ -163,6 +166,16 @@ class PlantCloud:
         if len(pts) == 0:
             raise ValueError("bounding box of an empty selection")
         return pts.min(axis=0), pts.max(axis=0)
+
+    def ground_z(self) -> float:
+        """Height of what the plant stands on, metres: the median of the table (class 8) points, else the
+        lowest point of the cloud (a scan without a labelled table)."""
+        table = self.points[self.class_ids == TABLE]
+        if len(table):
+            return float(np.median(table[:, 2]))
+        if len(self) == 0:
+            raise ValueError("ground height of an empty cloud")
+        return float(self.points[:, 2].min())
 
     def digest(self) -> str:
         """Hex SHA-1 of points and labels: a cache key that changes when the data does."""

@@ -17,7 +17,7 @@ REDUCED = {
     "mission": ["views.n_rows=3", "camera.width=160", "camera.height=90", "planner.budget=\"B1\"", "output.meshes=false"],
     "offline": ["plants.cultivars=[\"B\"]", "plants.stages=[1]", "plants.voxel=0.004", "planner.budgets=[\"B1\"]",
                 "planner.oracle_time_limit=2.0", "run.workers=1"],
-    "closed_loop_grid": ["plants.cultivars=[\"B\"]", "plants.stages=[1]", "planner.budgets=[\"B1\"]",
+    "closed_loop_grid": ["plants.cultivars=[\"A\"]", "plants.stages=[5]", "planner.budgets=[\"B1\"]",
                          "planner.methods=[\"rh-cig\"]", "views.n_rows=3", "camera.width=160", "camera.height=90",
                          "plants.voxel=0.003", "run.workers=1"],
 }
@@ -39,7 +39,11 @@ def test_every_preset_runs_reduced(preset, tmp_path):
         assert 0 < s["f1"] <= 1
         for f in ("summary.json", "steps.csv", "reconstruction.ply", "mission.png", "mission.rrd"):
             assert (tmp_path / "out" / f).exists(), f
-        assert (tmp_path / "out" / "steps.csv").read_text().count("\n") == s["n_views"] + 1
+        rows = (tmp_path / "out" / "steps.csv").read_text().splitlines()
+        assert len(rows) == s["n_views"] + 3 and rows[1].startswith("takeoff,") and rows[-1].startswith("landing,")
+        for phase in ("takeoff", "landing"):  # from and back to the home pad, reported apart from the tour
+            assert s[phase]["status"] == "OK" and s[phase]["flown_m"] > 0
+        assert s["flown_total_m"] == pytest.approx(s["flown_tour_m"] + s["takeoff"]["flown_m"] + s["landing"]["flown_m"])
     elif kind == "closed_loop_grid":
         assert s["runs"] == s["done"] == 1
         assert "COMPLETED" in (tmp_path / "out" / "closed_loop.md").read_text()
@@ -79,7 +83,7 @@ def test_a_stopped_mission_ends_in_a_final_status_keeping_what_it_saw(tmp_path, 
     s = json.loads((tmp_path / "summary.json").read_text())
     assert s["status"] == status and s["partial"] is False and s["n_views"] == 2
     assert status != "FAILED" or "simulated crash" in s["detail"]
-    assert (tmp_path / "reconstruction.ply").exists() and (tmp_path / "steps.csv").read_text().count("\n") == 3
+    assert (tmp_path / "reconstruction.ply").exists() and (tmp_path / "steps.csv").read_text().count("\n") == 4
 
 
 def test_a_mission_into_a_used_folder_replaces_every_output(tmp_path):
