@@ -15,7 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from leafnbv.sim.plant.meshing import MeshParams, mesh_plant
+from leafnbv.sim.plant.mesh_cache import mesh_plant
+from leafnbv.sim.plant.meshing import MeshParams
 from leafnbv.sim.plant.generator import GenParams, generate_plant
 from leafnbv.sim.plant.io import read_xyz, write_xyz
 

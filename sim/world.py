@@ -23,7 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-from leafnbv.sim.plant.meshing import LeafMesh, MeshParams, blob_mesh, default_cache_dir, mesh_leaf_cached, write_obj
+from leafnbv.sim.plant.mesh_cache import default_cache_dir, mesh_leaves
+from leafnbv.sim.plant.meshing import LeafMesh, MeshParams, blob_mesh
+from leafnbv.sim.plant.obj import write_obj
 from leafnbv.sim.plant.cloud import BACKGROUND, LEAF_CLASSES, PLANT_CLASSES, SCENE_CLASSES, PlantCloud
 
 
@@ -39,7 +41,8 @@ class WorldParams:
     """Physics step, seconds."""
     ground: bool = True
     """A ground plane at the table height (or the plant's lowest point)."""
-    mesh: MeshParams = field(default_factory=MeshParams)
+    mesh: MeshParams = field(default_factory=MeshParams.render)
+    """How leaves are meshed for rendering and collision (depth from the point spacing)."""
     organ_min_points: int = 12
     """Non-leaf organs with fewer points are left out of the world (too small to occlude)."""
     organ_voxel: float = 0.003
@@ -143,6 +146,8 @@ class SimWorld:
             pts = cloud.points[other & (cloud.class_ids == cls) & (cloud.instance_ids == inst)]
             if len(pts) >= self.params.organ_min_points:
                 organs.append((-1, int(cls), int(inst), pts))
+        # every leaf meshed (in parallel where not cached yet) before anything is loaded
+        leaf_meshes = mesh_leaves([o[3] for o in organs if o[0] >= 0], mp, cache, progress=progress, label=cloud.name)
         it = organs
         if progress:
             from tqdm import tqdm
@@ -150,7 +155,7 @@ class SimWorld:
             it = tqdm(organs, desc=f"loading {cloud.name}", unit="organ")
         for leaf, cls, inst, pts in it:
             if leaf >= 0:
-                m = mesh_leaf_cached(pts, mp, cache)
+                m = leaf_meshes[leaf]
                 meshes.append(m)
                 if m.method == "none":
                     continue  # unmeshable (degenerate points): the world goes on without this leaf's body

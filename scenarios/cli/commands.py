@@ -13,6 +13,13 @@ from pathlib import Path
 from leafnbv.errors import LeafnbvError
 
 
+def say(a, *lines) -> None:
+    """Human-readable lines; with --json standard output holds the JSON alone."""
+    if not a.json:
+        for line in lines:
+            print(line)
+
+
 def plant_generate(a) -> dict:
     from dataclasses import replace
 
@@ -43,8 +50,8 @@ def plant_mesh(a) -> dict:
     params = MeshParams.paper() if a.paper else MeshParams(depth=a.depth)
     out = Path(a.out) if a.out else Path(a.file).with_suffix("").with_name(Path(a.file).stem + "_meshes")
     s = mesh(Path(a.file), out, params, progress=not a.json)
-    print(f"meshed {s['meshed'] + s['fallback']} of {s['leaves']} leaves into {out}/ (meshes.csv, meshes.json, "
-          f"leaf_*.obj)" + (f"; {s['unmeshable']} could not be meshed" if s["unmeshable"] else ""))
+    say(a, f"meshed {s['meshed'] + s['fallback']} of {s['leaves']} leaves into {out}/ (meshes.csv, meshes.json, "
+           f"leaf_*.obj)" + (f"; {s['unmeshable']} could not be meshed" if s["unmeshable"] else ""))
     return {k: v for k, v in s.items() if k != "leaves_detail"}
 
 
@@ -61,8 +68,8 @@ def offline(a) -> dict:
     if kind != "offline":
         raise LeafnbvError(f"{a.scenario}: kind = {kind!r}; 'leafnbv offline' runs offline grids (use 'leafnbv run')")
     r = run_grid(a.scenario, Path(a.out), overrides, progress=not a.json)
-    print(f"{r['done']} of {r['runs']} runs done in {r['out']} (store sweep.sqlite, runs/<id>/); "
-          f"tables and figure in {r['out']}/")
+    say(a, f"{r['done']} of {r['runs']} runs done in {r['out']} (store sweep.sqlite, runs/<id>/); "
+           f"tables and figure in {r['out']}/")
     _raise_if_failed(r, a.scenario)
     return r
 
@@ -89,8 +96,8 @@ def validate(a) -> dict:
             for r in csv.DictReader(fh):
                 print(f"{r['view']:>4} {float(r['iou']):6.3f} {float(r['precision']):6.3f} {float(r['recall']):6.3f} "
                       f"{float(r['iou_frustum']):12.3f}")
-    print(f"wrote {out}/views.csv, leaves.csv, validation.json"
-          + (f"; recording {a.rrd} (open with: rerun {a.rrd})" if a.rrd else ""))
+    say(a, f"wrote {out}/views.csv, leaves.csv, validation.json"
+           + (f"; recording {a.rrd} (open with: rerun {a.rrd})" if a.rrd else ""))
     return {k: v for k, v in s.items() if k not in ("radius_sweep", "planner_effect", "intrinsics")} | {
         "radius_sweep": {str(r["radius"]): round(r["mean_iou"], 4) for r in s["radius_sweep"]},
         "planner_effect": [{k: r[k] for k in ("budget", "same_sequence", "f1_hpr_planned", "f1_render_planned")}
@@ -134,15 +141,15 @@ def run(a) -> dict:
     out = Path(a.out or f"runs/{Path(a.scenario).stem}")
     s = run_scenario(a.scenario, a.set or [], out, rrd=a.rrd, spawn=a.spawn, progress=not a.json)
     if "n_views" not in s:  # a grid
-        print(f"{s['done']} of {s['runs']} runs done in {s['out']}; tables in {s['out']}/")
+        say(a, f"{s['done']} of {s['runs']} runs done in {s['out']}; tables in {s['out']}/")
         _raise_if_failed(s, a.scenario)
         return s
-    print(f"{s['status']}: {s['n_views']} views, flown {s['flown_tour_m']:.3f} m of {s['budget_m']:.3f} m "
-          f"({s['budget_used_pct']:.1f} %), F1 {100 * (s['f1'] or 0):.2f} %")
-    print(f"outputs in {out}/ (summary.json, steps.csv, reconstruction.ply, meshes/, mission.png"
-          + (", mission.rrd)" if (out / "mission.rrd").exists() else ")"))
+    say(a, f"{s['status']}: {s['n_views']} views, flown {s['flown_tour_m']:.3f} m of {s['budget_m']:.3f} m "
+           f"({s['budget_used_pct']:.1f} %), F1 {100 * (s['f1'] or 0):.2f} %",
+        f"outputs in {out}/ (summary.json, steps.csv, reconstruction.ply, meshes/, mission.png"
+        + (", mission.rrd)" if (out / "mission.rrd").exists() else ")"))
     if (out / "mission.rrd").exists():
-        print(f"Rerun recording: {out}/mission.rrd  (open it with: rerun {out}/mission.rrd)")
+        say(a, f"Rerun recording: {out}/mission.rrd  (open it with: rerun {out}/mission.rrd)")
     return {k: s[k] for k in ("status", "detail", "plant", "n_views", "views", "budget_m", "chord_total_m",
                               "planned_total_m", "flown_tour_m", "budget_used_pct", "f1", "timings_s")}
 
@@ -187,9 +194,9 @@ def mavlink_dry_run(a) -> dict:
     out = Path(a.out or f"runs/dry_run_{Path(a.scenario).stem}")
     s = dry_run(a.scenario, out, a.connect, Faults(loss=a.loss, duplicate=a.duplicate, reorder=a.reorder),
                 overrides=a.set or [])
-    print(f"dry-run: {s['items_reached']}/{s['mission_items']} items reached, {s['captures_made'] or s['captures_reported']} "
-          f"captures; planned {s['planned_path_m']:.3f} m, flown {s['flown_path_telemetry_m']:.3f} m (telemetry); "
-          f"tlog {s['tlog']}")
+    say(a, f"dry-run: {s['items_reached']}/{s['mission_items']} items reached, "
+           f"{s['captures_made'] or s['captures_reported']} captures; planned {s['planned_path_m']:.3f} m, flown "
+           f"{s['flown_path_telemetry_m']:.3f} m (telemetry); tlog {s['tlog']}")
     return s
 
 
@@ -197,8 +204,8 @@ def demo(a) -> dict:
     from leafnbv.scenarios.cli.plant_jobs import demo as plant_demo
 
     s = plant_demo(Path(a.out))
-    print(f"outputs in {a.out}/ (summary.json, meshes/, validation/)")
-    print(f"Rerun recording: {a.out}/validation.rrd  (open it with: rerun {a.out}/validation.rrd)")
+    say(a, f"outputs in {a.out}/ (summary.json, meshes/, validation/)",
+        f"Rerun recording: {a.out}/validation.rrd  (open it with: rerun {a.out}/validation.rrd)")
     return s
 
 

@@ -15,7 +15,9 @@ from leafnbv import ASSETS_DIR
 
 from leafnbv.scenarios.report.plant import describe, occlusion_estimate
 from leafnbv.atomicio import write_csv_atomic, write_json_atomic
-from leafnbv.sim.plant.meshing import MeshParams, mesh_plant, write_obj
+from leafnbv.sim.plant.mesh_cache import mesh_plant
+from leafnbv.sim.plant.meshing import MeshParams
+from leafnbv.sim.plant.obj import write_obj
 from leafnbv.sim.plant.cloud import PlantCloud
 from leafnbv.sim.plant.generator import GenParams, generate_plant
 from leafnbv.sim.plant.scan import ScanArtifacts, apply_artifacts

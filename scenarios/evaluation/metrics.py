@@ -24,7 +24,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from leafnbv.errors import LeafnbvError
-from leafnbv.sim.plant.meshing import MeshParams, mesh_leaf_cached, points_to_mesh_distance
+from leafnbv.sim.plant.mesh_cache import mesh_leaf_cached
+from leafnbv.sim.plant.meshing import MeshParams, points_to_mesh_distance
 from leafnbv.sim.plant.organs import sample_triangles
 
 #: Tolerances of the F1 sensitivity study, metres.

@@ -34,11 +34,11 @@ from leafnbv.planner.state import ObservationState
 from leafnbv.planner.views import budgets
 from leafnbv.planner.visibility import Frustum, HPRVisibility, RenderedVisibility
 from leafnbv.scenarios.config.mission import MissionScenario
-from leafnbv.scenarios.evaluation.metrics import f1_score
+from leafnbv.scenarios.evaluation.incremental import GrowingReconstruction
 from leafnbv.scenarios.mission.geometry import MissionGeometry, mission_geometry
 from leafnbv.scenarios.mission.record import MissionRecord, MissionStatus, Step, Transit
 from leafnbv.sim.camera import Intrinsics, NoiseModel, render
-from leafnbv.sim.plant.cloud import LEAF, PLANT_CLASSES, TABLE, PlantCloud
+from leafnbv.sim.plant.cloud import PlantCloud
 from leafnbv.sim.quadrotor import QuadrotorBody, WindParams
 from leafnbv.sim.renderer import WorldRenderer
 from leafnbv.sim.world import SimWorld
@@ -114,17 +114,12 @@ class Mission:
             frame = render(self.world, cam, self.intrinsics, self.noise, self.rng, timestamp=self.sim_t)
         pts, leaf, idx = observe(frame, self.tree, s.camera.match_tolerance)
         keep = leaf >= 0
-        n = int(keep.sum())
-        new = PlantCloud(pts[keep], np.tile([40, 170, 60], (n, 1)), np.full(n, LEAF), leaf[keep])
-        if rec.recon is not None:
-            new = PlantCloud(np.vstack([rec.recon.points, new.points]), np.vstack([rec.recon.rgb, new.rgb]),
-                             np.r_[rec.recon.class_ids, new.class_ids], np.r_[rec.recon.instance_ids, new.instance_ids])
-        rec.recon = new.voxel_downsample(RECON_VOXEL) if len(new) else new
         before, self.state = self.state, self.state.add(idx)
         rec.model_observed = np.flatnonzero(self.state.observed)
         with rec.timings.part("metrics"):
-            f1 = (f1_score(rec.recon.points, rec.reference_points, s.metrics.f1_tolerance).f1
-                  if len(rec.reference_points) else None)
+            rec.recon.add(pts[keep], leaf[keep])
+            score = rec.recon.f1()
+            f1 = score.f1 if score is not None else None
         leaf_model = rec.model.leaf_index >= 0
         step = Step(
             step=len(rec.steps), view=int(view), sim_time_s=self.sim_t, chord_m=chord, planned_m=planned,
@@ -211,6 +206,7 @@ def run_mission(s: MissionScenario, cloud: PlantCloud, on_step=None, progress: b
         for r in rendered:
             seen[r] = True
         rec.reference_points = model.points[seen & (model.leaf_index >= 0)]  # G: what the camera could see
+        rec.recon = GrowingReconstruction(rec.reference_points, s.metrics.f1_tolerance, RECON_VOXEL)
         rec.predicted_sets, rec.rendered_sets = predicted, rendered
         cost = geo.routed * (1.0 + s.planner.reserve_margin)
         problem = PlanningProblem(model.points, model.leaf_index, cands, predicted, rec.budget, dist=cost)

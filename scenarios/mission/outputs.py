@@ -159,11 +159,13 @@ def _write_products(rec, out: Path) -> None:
         observed[rec.model_observed] = True
         rec.surface = plant_surface_metrics(rec.model.points, rec.model.leaf_index, observed).to_dict()
     if s.output.meshes and len(cloud):
-        from leafnbv.sim.plant.meshing import MeshParams, mesh_leaf_cached, write_obj
+        from leafnbv.sim.plant.mesh_cache import mesh_leaves
+        from leafnbv.sim.plant.meshing import MeshParams
+        from leafnbv.sim.plant.obj import write_obj
 
-        for k in np.unique(cloud.instance_ids):
-            # depth 8: a reconstruction mesh for looking at (surface metrics use the paper's setting)
-            m = mesh_leaf_cached(cloud.points[cloud.instance_ids == k], MeshParams(depth=8))
+        # meshes for looking at, as the world's (surface metrics use the paper's setting)
+        ids = np.unique(cloud.instance_ids)
+        for k, m in zip(ids, mesh_leaves([cloud.points[cloud.instance_ids == k] for k in ids], MeshParams.render())):
             if m.method != "none":
                 write_obj(out / "meshes" / f"leaf_{int(k):03d}.obj", m.vertices, m.triangles)
     if s.output.figure:

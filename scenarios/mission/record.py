@@ -118,8 +118,9 @@ class MissionRecord:
     status: MissionStatus = MissionStatus.RUNNING
     detail: str = ""
     steps: list[Step] = field(default_factory=list)
-    recon: PlantCloud | None = None
-    """Observed leaf points so far (class 1, instance = dense leaf index), merged on 1 mm voxels."""
+    recon: object = None
+    """The :class:`~leafnbv.scenarios.evaluation.incremental.GrowingReconstruction` of observed leaf points
+    (merged on 1 mm voxels) and its running F1 against G."""
     flown_path: list = field(default_factory=list)
     """Per flight, (K, 3) metres world of the body."""
     reference_path: list = field(default_factory=list)
@@ -158,7 +159,7 @@ class MissionRecord:
         """(K, 3) metres world observed points and their (K,) leaf labels (-1 other surfaces)."""
         if self.recon is None:
             return np.zeros((0, 3)), np.zeros(0, np.int32)
-        return self.recon.points, self.recon.instance_ids
+        return self.recon.points, self.recon.labels
 
     @property
     def takeoff_flown(self) -> float:

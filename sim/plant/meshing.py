@@ -12,21 +12,20 @@ live here:
 
 A leaf too small or degenerate for Poisson falls back to a Delaunay sheet on
 its best-fit plane; with fewer than three non-collinear points it is reported
-unmeshable (``method == "none"``), never a crash.  Results are cached on disk
-as OBJ keyed by a hash of the points and parameters.
+unmeshable (``method == "none"``), never a crash.  The render mesh's Poisson
+depth follows the leaf's point spacing (about one octree cell per spacing,
+:func:`poisson_depth`) on points thinned to what the camera resolves; the
+paper's stays at depth 9.  The on-disk cache and parallel meshing are in
+:mod:`~leafnbv.sim.plant.mesh_cache`, OBJ files in :mod:`~leafnbv.sim.plant.obj`.
 """
 
 from __future__ import annotations
 
-import hashlib
-import os
-from dataclasses import asdict, dataclass
-from pathlib import Path
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial import Delaunay, cKDTree
 
-from leafnbv.atomicio import atomic_path
 from leafnbv.sim.plant.organs import sample_triangles, triangle_areas
 
 
@@ -34,8 +33,10 @@ from leafnbv.sim.plant.organs import sample_triangles, triangle_areas
 class MeshParams:
     """How one leaf is meshed."""
 
-    depth: int = 9
-    """Poisson octree depth."""
+    depth: int | None = 9
+    """Poisson octree depth; None: from the leaf's point spacing (:func:`poisson_depth`)."""
+    voxel: float = 0.0
+    """Metres: thin the leaf's points to one per voxel before meshing (0: keep all)."""
     density_quantile: float = 0.05
     """Remove vertices whose Poisson density is below this quantile (the paper's 5 %)."""
     trim_distance: float | None = 0.002
@@ -56,6 +57,46 @@ class MeshParams:
     def paper() -> "MeshParams":
         """The paper's surface-metric setting: depth 9, 5 % density filter, no trimming."""
         return MeshParams(depth=9, density_quantile=0.05, trim_distance=None, max_triangles=None)
+
+    @staticmethod
+    def render() -> "MeshParams":
+        """The world's meshes, for rendering and collision: depth from the point spacing, on points thinned
+        to 1 mm.  The D405-like camera at 424 px across 87 degrees sees about 1.8 mm a pixel at 0.4 m
+        (FACTS.md), so detail finer than a millimetre never reaches an image."""
+        return MeshParams(depth=None, voxel=0.001)
+
+
+def point_spacing(points: np.ndarray, k: int = 8) -> float:
+    """Metres between neighbouring samples of a surface: the median over points of r_k sqrt(pi / k), with r_k
+    the distance to the k-th neighbour (the side of the area each point covers; robust to the clustering of
+    voxel centroids, where the nearest-neighbour distance reads short)."""
+    k = min(k, len(points) - 1)
+    if k < 1:
+        return 0.0
+    r = cKDTree(points).query(points, k=k + 1)[0][:, k]
+    return float(np.median(r) * np.sqrt(np.pi / k))
+
+
+def poisson_depth(points: np.ndarray, lo: int = 5, hi: int = 10) -> int:
+    """About one octree cell per point spacing: Open3D's Poisson grid spans 1.1 x the points' largest
+    extent in 2^depth cells (its default ``scale``), so depth = log2(1.1 x extent / spacing), rounded."""
+    spacing = point_spacing(points)
+    extent = float(np.max(points.max(axis=0) - points.min(axis=0)))
+    if spacing <= 0 or extent <= 0:
+        return lo
+    return int(np.clip(round(np.log2(1.1 * extent / spacing)), lo, hi))
+
+
+def thin(points: np.ndarray, voxel: float) -> np.ndarray:
+    """(M, 3): the centroid of the points in each occupied ``voxel``-sized cell, in cell order."""
+    if voxel <= 0 or len(points) == 0:
+        return points
+    cell = np.floor((points - points.min(axis=0)) / voxel).astype(np.int64)
+    span = cell.max(axis=0) + 1
+    _, inv = np.unique((cell[:, 0] * span[1] + cell[:, 1]) * span[2] + cell[:, 2], return_inverse=True)
+    inv = inv.reshape(-1)
+    cnt = np.bincount(inv).astype(np.float64)
+    return np.stack([np.bincount(inv, points[:, j]) for j in range(3)], 1) / cnt[:, None]
 
 
 @dataclass(frozen=True, eq=False)
@@ -143,7 +184,8 @@ def _poisson(points: np.ndarray, params: MeshParams) -> tuple[np.ndarray, np.nda
     pcd.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(params.normal_neighbours))
     _, _, n = _plane_normal(points)
     pcd.orient_normals_to_align_with_direction(n)
-    mesh, dens = o3d.geometry.TriangleMesh.create_from_point_cloud_poisson(pcd, depth=params.depth, n_threads=1)
+    depth = params.depth if params.depth is not None else poisson_depth(points)
+    mesh, dens = o3d.geometry.TriangleMesh.create_from_point_cloud_poisson(pcd, depth=depth, n_threads=1)
     dens = np.asarray(dens)
     if params.density_quantile > 0 and len(dens):
         mesh.remove_vertices_by_mask(dens < np.quantile(dens, params.density_quantile))
@@ -212,6 +254,9 @@ def mesh_leaf(points: np.ndarray, params: MeshParams = MeshParams()) -> LeafMesh
     """Mesh one leaf's (N, 3) metre points; never raises (or crashes) on small or degenerate input."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     why = degeneracy(points)
+    if why is None and params.voxel > 0:
+        points = thin(points, params.voxel)
+        why = degeneracy(points)
     if why is not None:
         empty = np.zeros((0, 3)), np.zeros((0, 3), np.int64)
         return LeafMesh(*empty, "none", len(points), float("nan"), float("nan"), why)
@@ -233,89 +278,6 @@ def mesh_leaf(points: np.ndarray, params: MeshParams = MeshParams()) -> LeafMesh
         note = "; ".join(x for x in (note, why) if x)
     s2p, p2s = _fit_stats(points, v, f)
     return LeafMesh(v, f, method, len(points), s2p, p2s, note)
-
-
-# --------------------------------------------------------------------- cache
-def default_cache_dir() -> Path:
-    """``$LEAFNBV_CACHE`` or ``~/.cache/leafnbv``."""
-    return Path(os.environ.get("LEAFNBV_CACHE", Path.home() / ".cache" / "leafnbv"))
-
-
-def _key(points: np.ndarray, params: MeshParams) -> str:
-    h = hashlib.sha1(np.ascontiguousarray(points, dtype=np.float64).tobytes())
-    h.update(repr(sorted(asdict(params).items())).encode())
-    h.update(b"meshing-v2")  # v2: degenerate leaves are unmeshable, never Poisson
-    return h.hexdigest()
-
-
-def _read_cached(path: Path) -> LeafMesh | None:
-    import json
-
-    meta = path.with_suffix(".json")
-    if not (path.exists() and meta.exists()):
-        return None
-    try:
-        info = json.loads(meta.read_text())
-        v, f = read_obj(path)
-        return LeafMesh(v, f, info["method"], info["n_points"], info["s2p"], info["p2s"], info.get("note", ""))
-    except (ValueError, KeyError, OSError):
-        return None  # a damaged cache entry is rebuilt
-
-
-def mesh_leaf_cached(points: np.ndarray, params: MeshParams = MeshParams(), cache_dir: Path | None = None) -> LeafMesh:
-    """:func:`mesh_leaf` with an on-disk OBJ cache (``cache_dir`` None = default)."""
-    from leafnbv.atomicio import write_json_atomic
-
-    cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
-    path = cache / "meshes" / f"{_key(points, params)}.obj"
-    hit = _read_cached(path)
-    if hit is not None:
-        return hit
-    mesh = mesh_leaf(points, params)
-    write_obj(path, mesh.vertices, mesh.triangles)
-    write_json_atomic(path.with_suffix(".json"), {
-        "method": mesh.method, "n_points": mesh.n_points, "s2p": mesh.surface_to_points_p95,
-        "p2s": mesh.points_to_surface_p95, "note": mesh.note,
-    })
-    return mesh
-
-
-def mesh_plant(cloud, params: MeshParams = MeshParams(), cache_dir: Path | None = None, progress: bool = False) -> list[LeafMesh]:
-    """One :class:`LeafMesh` per leaf of a :class:`~sim.plant.PlantCloud`, in dense leaf order."""
-    slices = cloud.leaf_slices()
-    it = enumerate(slices)
-    if progress:
-        from tqdm import tqdm
-
-        it = tqdm(it, total=len(slices), desc=f"meshing {cloud.name}", unit="leaf")
-    return [mesh_leaf_cached(cloud.points[idx], params, cache_dir) for _, idx in it]
-
-
-# ----------------------------------------------------------------------- OBJ
-def write_obj(path, vertices: np.ndarray, triangles: np.ndarray, two_sided: bool = False) -> Path:
-    """Write a Wavefront OBJ (metres) atomically; ``two_sided`` appends reversed triangles."""
-    path = Path(path)
-    tri = double_sided(vertices, triangles) if two_sided else np.asarray(triangles, np.int64)
-    with atomic_path(path) as tmp:
-        with open(tmp, "w", encoding="ascii") as fh:
-            fh.write("# leafnbv leaf mesh, metres\n")
-            if len(vertices):
-                np.savetxt(fh, vertices, fmt="v %.7f %.7f %.7f")
-            if len(tri):
-                np.savetxt(fh, tri + 1, fmt="f %d %d %d")
-    return path
-
-
-def read_obj(path) -> tuple[np.ndarray, np.ndarray]:
-    """Vertices (V, 3) and triangles (T, 3) of a triangle-only OBJ file."""
-    verts, faces = [], []
-    with open(path, encoding="ascii") as fh:
-        for line in fh:
-            if line.startswith("v "):
-                verts.append([float(x) for x in line.split()[1:4]])
-            elif line.startswith("f "):
-                faces.append([int(x.split("/")[0]) - 1 for x in line.split()[1:4]])
-    return np.array(verts, np.float64).reshape(-1, 3), np.array(faces, np.int64).reshape(-1, 3)
 
 
 def blob_mesh(points: np.ndarray, voxel: float = 0.003, radius: float = 0.0018) -> tuple[np.ndarray, np.ndarray]:

@@ -6,7 +6,7 @@ import pytest
 from leafnbv.planner.views import look_at_rotation
 from leafnbv.sim.plant import organs
 from leafnbv.sim.camera import Intrinsics, NoiseModel, render
-from leafnbv.sim.plant.meshing import write_obj
+from leafnbv.sim.plant.obj import write_obj
 from leafnbv.sim.world import SimWorld
 
 

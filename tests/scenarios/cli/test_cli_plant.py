@@ -19,7 +19,7 @@ def test_generate_info_mesh(tmp_path, capsys):
     assert 0.0 <= info["hidden_leaf_fraction_r5"] <= 1.0
     mdir = tmp_path / "m"
     assert main(["--json", "plant", "mesh", str(out), "-o", str(mdir)]) == 0
-    s = json.loads(capsys.readouterr().out.split("\n", 1)[1])
+    s = json.loads(capsys.readouterr().out)  # with --json, standard output is the JSON alone
     assert s["leaves"] == 9 and s["meshed"] + s["fallback"] + s["unmeshable"] == 9
     objs = sorted(mdir.glob("leaf_*.obj"))
     assert len(objs) == 9 - s["unmeshable"]

@@ -11,7 +11,7 @@ REDUCED = ["--set", "views.n_rows=3", "--set", 'planner.budget="B1"', "--set", "
 def test_dry_run_flies_the_whole_mission(tmp_path, capsys):
     out = tmp_path / "dry"
     assert main(["--json", "mavlink", "dry-run", "demo", "--out", str(out), "--loss", "0.1", *REDUCED]) == 0
-    s = json.loads(capsys.readouterr().out.split("\n", 1)[1])
+    s = json.loads(capsys.readouterr().out)
     assert s["uploaded_equals_downloaded"] is True
     assert s["items_reached"] == s["mission_items"] and s["vehicle_status"] == "COMPLETED"
     assert s["captures_made"] == len(s["views"])

@@ -4,7 +4,9 @@ import numpy as np
 import pytest
 
 from leafnbv.sim.plant import organs
-from leafnbv.sim.plant.meshing import MeshParams, double_sided, mesh_leaf, mesh_leaf_cached, mesh_plant, read_obj, write_obj
+from leafnbv.sim.plant.mesh_cache import mesh_leaf_cached, mesh_plant
+from leafnbv.sim.plant.meshing import MeshParams, double_sided, mesh_leaf
+from leafnbv.sim.plant.obj import read_obj, write_obj
 from leafnbv.sim.plant.cloud import PlantCloud
 
 
@@ -67,7 +69,7 @@ def test_obj_round_trip(tmp_path):
 def test_cache_reuses_meshes(tmp_path, monkeypatch):
     pts, _ = curved_leaf(2)
     first = mesh_leaf_cached(pts, cache_dir=tmp_path)
-    import leafnbv.sim.plant.meshing as sm
+    import leafnbv.sim.plant.mesh_cache as sm
 
     def fail(*a, **k):
         raise AssertionError("cache miss: mesh_leaf was called again")
@@ -100,3 +102,28 @@ def test_degenerate_leaves_are_unmeshable_before_poisson_sees_them(points, why):
     """Regression: Poisson segfaulted (exit 139) on a leaf whose points all coincide."""
     m = mesh_leaf(points)
     assert m.method == "none" and why in m.note and m.n_triangles == 0
+
+
+def test_render_depth_follows_the_point_spacing():
+    """About one Poisson cell per point spacing: denser leaves get deeper octrees, the paper's stays at 9."""
+    from leafnbv.sim.plant.meshing import point_spacing, poisson_depth
+
+    m = organs.leaflet(0.08, 0.06, fold_deg=15, cup=0.06, bend=-0.08, n_teeth=10, tooth_depth=0.07)
+    depths = []
+    for spacing in (0.004, 0.002, 0.001, 0.0005):
+        pts = organs.sample_surface(m, spacing, np.random.default_rng(0))
+        assert abs(point_spacing(pts) - spacing) < 0.35 * spacing
+        depths.append(poisson_depth(pts))
+    assert depths == sorted(depths) and depths[0] < depths[-1] and depths[-1] <= 10
+    assert MeshParams.render().depth is None and MeshParams.paper().depth == 9
+
+
+def test_leaves_are_meshed_in_parallel_into_the_same_cache(tmp_path):
+    from leafnbv.sim.plant.mesh_cache import mesh_leaves
+
+    leaves = [curved_leaf(s)[0] for s in range(5)]
+    par = mesh_leaves(leaves, MeshParams.render(), tmp_path / "a", workers=2)
+    one = mesh_leaves(leaves, MeshParams.render(), tmp_path / "b", workers=1)
+    for x, y in zip(par, one):
+        assert x.method == y.method == "poisson" and np.array_equal(x.triangles, y.triangles)
+        np.testing.assert_allclose(x.vertices, y.vertices, atol=1e-6)

@@ -1,0 +1,124 @@
+"""Leaf meshes cached on disk (OBJ + JSON, keyed by a hash of the points and parameters), built in parallel.
+
+A cold start meshes every leaf of a plant: :func:`mesh_leaves` spreads the
+leaves not yet in the cache over the machine's cores (each Poisson runs on
+one thread, FACTS.md), then reads every mesh from the cache.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from leafnbv.sim.plant.meshing import LeafMesh, MeshParams, mesh_leaf
+from leafnbv.sim.plant.obj import read_obj, write_obj
+
+
+def default_cache_dir() -> Path:
+    """``$LEAFNBV_CACHE`` or ``~/.cache/leafnbv``."""
+    return Path(os.environ.get("LEAFNBV_CACHE", Path.home() / ".cache" / "leafnbv"))
+
+
+def _key(points: np.ndarray, params: MeshParams) -> str:
+    h = hashlib.sha1(np.ascontiguousarray(points, dtype=np.float64).tobytes())
+    h.update(repr(sorted(asdict(params).items())).encode())
+    h.update(b"meshing-v3")  # v3: degenerate leaves unmeshable; depth may follow the spacing
+    return h.hexdigest()
+
+
+def _read_cached(path: Path) -> LeafMesh | None:
+    import json
+
+    meta = path.with_suffix(".json")
+    if not (path.exists() and meta.exists()):
+        return None
+    try:
+        info = json.loads(meta.read_text())
+        v, f = read_obj(path)
+        return LeafMesh(v, f, info["method"], info["n_points"], info["s2p"], info["p2s"], info.get("note", ""))
+    except (ValueError, KeyError, OSError):
+        return None  # a damaged cache entry is rebuilt
+
+
+def mesh_leaf_cached(points: np.ndarray, params: MeshParams = MeshParams(), cache_dir: Path | None = None) -> LeafMesh:
+    """:func:`mesh_leaf` with an on-disk OBJ cache (``cache_dir`` None = default)."""
+    from leafnbv.atomicio import write_json_atomic
+
+    cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    path = cache / "meshes" / f"{_key(points, params)}.obj"
+    hit = _read_cached(path)
+    if hit is not None:
+        return hit
+    mesh = mesh_leaf(points, params)
+    write_obj(path, mesh.vertices, mesh.triangles)
+    write_json_atomic(path.with_suffix(".json"), {
+        "method": mesh.method, "n_points": mesh.n_points, "s2p": mesh.surface_to_points_p95,
+        "p2s": mesh.points_to_surface_p95, "note": mesh.note,
+    })
+    return mesh
+
+
+def mesh_plant(cloud, params: MeshParams = MeshParams(), cache_dir: Path | None = None, progress: bool = False) -> list[LeafMesh]:
+    """One :class:`LeafMesh` per leaf of a :class:`~sim.plant.PlantCloud`, in dense leaf order."""
+    slices = cloud.leaf_slices()
+    it = enumerate(slices)
+    if progress:
+        from tqdm import tqdm
+
+        it = tqdm(it, total=len(slices), desc=f"meshing {cloud.name}", unit="leaf")
+    return [mesh_leaf_cached(cloud.points[idx], params, cache_dir) for _, idx in it]
+
+
+def _path(points: np.ndarray, params: MeshParams, cache: Path) -> Path:
+    return cache / "meshes" / f"{_key(points, params)}.obj"
+
+
+def _mesh_into_cache(args) -> None:
+    points, params, cache = args
+    mesh_leaf_cached(points, params, cache)
+
+
+def mesh_leaves(leaves: list[np.ndarray], params: MeshParams = MeshParams(), cache_dir: Path | None = None,
+                workers: int | None = None, progress: bool = False, label: str = "leaves") -> list[LeafMesh]:
+    """:func:`mesh_leaf_cached` of each (N_k, 3) metre point set, the misses meshed on ``workers`` processes
+    (default: the machine's processors, at most 4; one process when few leaves are missing)."""
+    cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    missing = [k for k, pts in enumerate(leaves) if _read_cached(_path(pts, params, cache)) is None]
+    if workers is None:
+        workers = min(4, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
+    bar = None
+    if progress and missing:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(missing), desc=f"meshing {label}", unit="leaf")
+    if workers > 1 and len(missing) >= 4:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+        from concurrent.futures.process import BrokenProcessPool
+
+        try:
+            # a fresh server process to fork workers from: this one may hold pybullet and Open3D's thread pools
+            with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("forkserver")) as pool:
+                for _ in pool.map(_mesh_into_cache, [(leaves[k], params, cache) for k in missing]):
+                    if bar is not None:
+                        bar.update(1)
+        except BrokenProcessPool:  # no worker could start here (a __main__ read from stdin); mesh in this process
+            pass
+    for k in missing:
+        mesh_leaf_cached(leaves[k], params, cache)  # a cache hit for every leaf a worker meshed
+        if bar is not None and bar.n < len(missing):
+            bar.update(1)
+    if bar is not None:
+        bar.close()
+    return [mesh_leaf_cached(pts, params, cache) for pts in leaves]
+
+
+def mesh_plant(cloud, params: MeshParams = MeshParams(), cache_dir: Path | None = None, progress: bool = False,
+               workers: int | None = None) -> list[LeafMesh]:
+    """One :class:`LeafMesh` per leaf of a :class:`~leafnbv.sim.plant.cloud.PlantCloud`, in dense leaf order."""
+    return mesh_leaves([cloud.points[idx] for idx in cloud.leaf_slices()], params, cache_dir, workers, progress,
+                       cloud.name)
