@@ -34,7 +34,7 @@ from leafnbv.scenarios.evaluation.metrics import f1_score
 from leafnbv.scenarios.mission.geometry import MissionGeometry, mission_geometry
 from leafnbv.scenarios.mission.record import MissionRecord, MissionStatus, Step
 from leafnbv.sim.camera import Intrinsics, NoiseModel, render
-from leafnbv.sim.plant.cloud import LEAF, PLANT_CLASSES, TABLE, PlantCloud
+from leafnbv.sim.plant.cloud import LEAF, OTHER, PLANT_CLASSES, TABLE, PlantCloud
 from leafnbv.sim.quadrotor import QuadrotorBody, WindParams
 from leafnbv.sim.renderer import WorldRenderer
 from leafnbv.sim.world import SimWorld
@@ -189,6 +189,7 @@ def run_mission(s: MissionScenario, cloud: PlantCloud, on_step=None, progress: b
     with SimWorld() as world:
         world.load_plant(cloud.crop_classes(PLANT_CLASSES + (TABLE,)), progress=progress)
         rec.leaf_meshes = world.plant.leaf_meshes
+        rec.scenery, rec.ground_z = cloud.crop_classes((OTHER, TABLE)), world.plant.ground_z
         predicted, rendered = _visibility_sets(s, model, cands, WorldRenderer(world, k, model.digest()))
         seen = np.zeros(len(model), bool)
         for r in rendered:

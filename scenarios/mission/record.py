@@ -129,6 +129,10 @@ class MissionRecord:
     surface: dict | None = None
     unsafe_views: tuple = ()
     """Candidates excluded because the vehicle's body would touch the plant there."""
+    scenery: PlantCloud | None = None
+    """The scene's non-plant points (class 7 other, e.g. the pot, and 8 table), metres world; for the recording."""
+    ground_z: float = float("nan")
+    """Height of the simulated ground plane, metres (NaN: none)."""
 
     @property
     def reconstruction(self) -> tuple[np.ndarray, np.ndarray]:

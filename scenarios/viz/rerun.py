@@ -1,14 +1,20 @@
 """Rerun logging helpers: one explicit RecordingStream, no global recording.
 
-Entity layout shared by every recording the project writes:
+Entity layout shared by every recording the project writes (metres, world
+frame ENU, z up; the ``step`` and ``sim_time`` timelines):
 
-* ``world/plant``: the plant cloud, ``class_ids`` = dense leaf index + 1
-  (0 = not a leaf) with an AnnotationContext naming each leaf;
-* ``world/candidates/view_KK``: Transform3D (camera to world) + Pinhole
-  (RDF), and ``.../depth`` the depth image captured there;
-* ``metrics/...``: Scalars over the ``step`` (and ``sim_time``) timelines.
+* ``world``: an AnnotationContext naming the classes of :func:`leaf_class_ids`
+  (0 no return, 1 not a leaf, ``k + 2`` leaf ``k``), used by every leaf-coloured
+  entity below it;
+* ``world/scene/{ground,table,pot}``: what the plant stands on;
+* ``world/plant``: the plant cloud, classes as above;
+* ``world/camera``: Transform3D (RDF camera to world) + Pinhole of the current
+  capture, ``.../depth`` its DepthImage (0.1 mm steps), ``.../leaves`` its
+  leaf SegmentationImage;
+* ``metrics/...``: Scalars.
 
-Reading a recording back: :func:`entity_rows` (``rerun.chunk.RrdReader``).
+Colours are chosen to read on the viewer's dark background (its panels are
+about RGB 13-20).  Reading a recording back: :mod:`~leafnbv.scenarios.viz.readback`.
 """
 
 from __future__ import annotations
@@ -21,50 +27,132 @@ LEAF_PALETTE = np.array([
     [31, 119, 180], [255, 127, 14], [44, 160, 44], [214, 39, 40], [148, 103, 189], [140, 86, 75],
     [227, 119, 194], [188, 189, 34], [23, 190, 207], [174, 199, 232], [255, 187, 120], [152, 223, 138],
 ], np.uint8)
+"""Leaf ``k`` gets ``LEAF_PALETTE[k % 12]`` (matplotlib's tab10/tab20 hues, all bright enough on dark grey)."""
+
+NO_RETURN, NOT_A_LEAF, FIRST_LEAF = 0, 1, 2
+"""Class ids of :func:`leaf_class_ids`: a pixel without return, a surface that is no leaf, leaf 0."""
+
+GREY_PLANT = (150, 150, 150)
+NOT_LEAF = (165, 120, 75)
+GROUND = (72, 70, 64)
+TABLE = (150, 125, 95)
+POT = (190, 95, 55)
+CANDIDATE = (215, 215, 215)
+CANDIDATE_FRUSTUM = (125, 125, 125)
+CAMERA = (255, 60, 200)
+"""The current camera's frustum: magenta, unlike anything else in the scene."""
+FLOWN = (0, 200, 255)
+REFERENCE = (255, 210, 0)
+VEHICLE = (255, 150, 40)
+
+DEPTH_METER = 10_000.0
+"""Depth images are stored as uint16 in 0.1 mm steps (half the bytes of float32; the D405-like camera's
+noise is 0.004 m^-1 z^2, 0.16 mm at 0.2 m, so the step is below it where leaves are scanned)."""
 
 
-def open_recording(app: str, path: Path | None = None, spawn: bool = False):
-    """A RecordingStream saving to ``path`` (an .rrd file) or spawning the viewer."""
+def open_recording(app: str, path: Path | None = None, spawn: bool = False, blueprint=None):
+    """A RecordingStream saving to ``path`` (an .rrd file) or spawning the viewer; ``blueprint`` is its layout."""
     import rerun as rr
 
     rec = rr.RecordingStream(app)
     if spawn:
-        rec.spawn()
+        rec.spawn(default_blueprint=blueprint)
     elif path is not None:
         Path(path).parent.mkdir(parents=True, exist_ok=True)
-        rec.save(str(path))
+        rec.save(str(path), default_blueprint=blueprint)
     else:
         raise ValueError("give an .rrd path or spawn=True")
     return rec
 
 
-def log_plant(rec, points: np.ndarray, leaf_index: np.ndarray, entity: str = "world/plant") -> None:
-    """Static plant cloud coloured by leaf: (N, 3) metres world, (N,) dense leaf index (-1 not a leaf)."""
+def leaf_class_ids(leaf_index: np.ndarray) -> np.ndarray:
+    """(N,) uint16 class ids of a dense leaf index ((N,) int, -1 not a leaf)."""
+    return np.where(leaf_index >= 0, leaf_index + FIRST_LEAF, NOT_A_LEAF).astype(np.uint16)
+
+
+def log_leaf_classes(rec, n_leaves: int, entity: str = "world") -> None:
+    """The static AnnotationContext of :func:`leaf_class_ids`, for every entity under ``entity``."""
     import rerun as rr
 
-    n_leaves = int(leaf_index.max()) + 1 if len(leaf_index) and leaf_index.max() >= 0 else 0
-    infos = [rr.AnnotationInfo(id=0, label="not a leaf", color=[120, 110, 90])]
-    infos += [rr.AnnotationInfo(id=k + 1, label=f"leaf {k}", color=LEAF_PALETTE[k % len(LEAF_PALETTE)].tolist())
+    infos = [rr.AnnotationInfo(id=NO_RETURN, label="no return", color=[0, 0, 0, 0]),
+             rr.AnnotationInfo(id=NOT_A_LEAF, label="not a leaf", color=list(NOT_LEAF))]
+    infos += [rr.AnnotationInfo(id=k + FIRST_LEAF, label=f"leaf {k}", color=LEAF_PALETTE[k % len(LEAF_PALETTE)].tolist())
               for k in range(n_leaves)]
     rec.log(entity, rr.AnnotationContext(infos), static=True)
-    rec.log(entity, rr.Points3D(points, class_ids=(leaf_index + 1).astype(np.uint16), radii=0.0008), static=True)
 
 
-def log_camera(rec, entity: str, cam_to_world: np.ndarray, fx: float, fy: float, width: int, height: int,
-               static: bool = True) -> None:
-    """A camera frustum: Transform3D (RDF camera to world) and Pinhole at ``entity``."""
+def log_plant(rec, points: np.ndarray, leaf_index: np.ndarray, entity: str = "world/plant",
+              leaf_color=None) -> None:
+    """Static plant cloud: (N, 3) metres world, (N,) dense leaf index (-1 not a leaf).
+
+    Coloured by leaf through the ``world`` annotation context, or leaves in one ``leaf_color`` (RGB) and the
+    rest brown; the class ids (hover labels) are kept either way.
+    """
     import rerun as rr
 
+    cls = leaf_class_ids(leaf_index)
+    colors = None
+    if leaf_color is not None:
+        colors = np.where((leaf_index >= 0)[:, None], np.asarray(leaf_color, np.uint8), np.asarray(NOT_LEAF, np.uint8))
+    rec.log(entity, rr.Points3D(points, class_ids=cls, colors=colors, radii=0.0008), static=True)
+
+
+def thin(points: np.ndarray, voxel: float) -> np.ndarray:
+    """Indices of one point per occupied voxel of edge ``voxel`` metres (the first), in input order."""
+    if len(points) == 0:
+        return np.zeros(0, np.int64)
+    _, first = np.unique(np.floor(points / voxel).astype(np.int64), axis=0, return_index=True)
+    return np.sort(first)
+
+
+def log_scene(rec, scenery, ground_z: float, centre: np.ndarray, half_extent: float = 0.5) -> None:
+    """Static ground, table and pot under ``world/scene``.
+
+    ``scenery``: a PlantCloud of the non-plant points (class 7 other, i.e. the pot, and 8 table) or None;
+    ``ground_z``: the ground plane's height, metres (NaN: none); ``centre``: (3,) metres, the plant's.
+    """
+    import rerun as rr
+
+    from leafnbv.sim.plant.cloud import OTHER, TABLE as TABLE_CLASS
+
+    if np.isfinite(ground_z):
+        rec.log("world/scene/ground", rr.Boxes3D(centers=[[centre[0], centre[1], ground_z - 0.002]],
+                                                 half_sizes=[[half_extent, half_extent, 0.001]], colors=[GROUND],
+                                                 fill_mode="solid"), static=True)
+    if scenery is None:
+        return
+    for cls, name, col in ((TABLE_CLASS, "table", TABLE), (OTHER, "pot", POT)):
+        pts = scenery.points[scenery.class_ids == cls]
+        if len(pts):
+            pts = pts[thin(pts, 0.004)]
+            rec.log(f"world/scene/{name}", rr.Points3D(pts, colors=[col], radii=0.0015), static=True)
+
+
+def log_camera(rec, entity: str, cam_to_world: np.ndarray, intrinsics, static: bool = False,
+               color=CAMERA, line_width: float = 0.003, image_plane: float = 0.05) -> None:
+    """A camera frustum: Transform3D (RDF camera to world, (4, 4)) and Pinhole at ``entity``."""
+    import rerun as rr
+
+    k = intrinsics
     rec.log(entity, rr.Transform3D(translation=cam_to_world[:3, 3], mat3x3=cam_to_world[:3, :3]), static=static)
-    rec.log(entity, rr.Pinhole(focal_length=[float(fx), float(fy)], width=int(width), height=int(height),
-                               camera_xyz=rr.ViewCoordinates.RDF, image_plane_distance=0.05), static=static)
+    rec.log(entity, rr.Pinhole(focal_length=[float(k.fx), float(k.fy)], principal_point=[float(k.cx), float(k.cy)],
+                               width=int(k.width), height=int(k.height), camera_xyz=rr.ViewCoordinates.RDF,
+                               image_plane_distance=image_plane, color=list(color), line_width=line_width),
+            static=static)
 
 
-def log_depth(rec, entity: str, depth: np.ndarray) -> None:
-    """A (H, W) metre depth image (NaN = no return, logged as 0)."""
+def log_frame_images(rec, entity: str, frame) -> None:
+    """A DepthFrame's depth (``entity/depth``, uint16 0.1 mm, 0 = no return) and leaves (``entity/leaves``)."""
     import rerun as rr
 
-    rec.log(entity, rr.DepthImage(np.nan_to_num(depth, nan=0.0).astype(np.float32), meter=1.0))
+    k = frame.intrinsics
+    depth = np.where(frame.valid, np.nan_to_num(frame.depth, nan=0.0), 0.0)
+    d16 = np.clip(np.round(depth * DEPTH_METER), 0, np.iinfo(np.uint16).max).astype(np.uint16)
+    # depth_range is in the image's own units
+    rec.log(f"{entity}/depth", rr.DepthImage(d16, meter=DEPTH_METER, colormap="turbo",
+                                             depth_range=[float(k.near * DEPTH_METER), float(k.far * DEPTH_METER)]))
+    seg = np.where(frame.leaf >= 0, frame.leaf + FIRST_LEAF, np.where(frame.body >= 0, NOT_A_LEAF, NO_RETURN))
+    rec.log(f"{entity}/leaves", rr.SegmentationImage(seg.astype(np.uint8 if seg.max() < 256 else np.uint16)))
 
 
 def log_scalar(rec, entity: str, value: float) -> None:
@@ -73,11 +161,16 @@ def log_scalar(rec, entity: str, value: float) -> None:
     rec.log(entity, rr.Scalars([float(value)]))
 
 
+def log_series_style(rec, styles: dict[str, tuple[str, tuple[int, int, int]]]) -> None:
+    """Static name and colour per scalar entity: ``{entity: (name, (r, g, b))}``."""
+    import rerun as rr
+
+    for entity, (name, col) in styles.items():
+        rec.log(entity, rr.SeriesLines(names=[name], colors=[list(col)], widths=[2.0]), static=True)
+
+
 def entity_rows(path) -> dict[str, int]:
     """Rows per entity path of an .rrd file (for tests and checks)."""
-    from rerun.chunk import RrdReader
+    from leafnbv.scenarios.viz.readback import read_recording
 
-    rows: dict[str, int] = {}
-    for chunk in RrdReader(str(path)).stream().to_chunks():
-        rows[str(chunk.entity_path)] = rows.get(str(chunk.entity_path), 0) + int(chunk.num_rows)
-    return rows
+    return {e: info.rows for e, info in read_recording(path).entities.items()}
