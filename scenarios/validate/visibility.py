@@ -70,14 +70,12 @@ def validate_plant(cloud: PlantCloud, out_dir, intrinsics: Intrinsics = Intrinsi
     frustum = Frustum(*intrinsics.fov_deg(), intrinsics.near, intrinsics.far)
     key = model.digest()
     rec = None
-    if rrd is not None:
-        from leafnbv.scenarios.viz import rerun as rl
-        from leafnbv.scenarios.viz.validation_rrd import log_view
-
-        rec = rl.open_recording("leafnbv-validate-visibility", rrd)
-        rl.log_plant(rec, model.points, model.leaf_index)
     with SimWorld() as world:
         world.load_plant(cloud.crop_classes(PLANT_CLASSES + (8,)), progress=progress)
+        if rrd is not None:
+            from leafnbv.scenarios.viz.validation_rrd import ValidationRecording
+
+            rec = ValidationRecording(rrd, cloud, model, cands, intrinsics, world.plant.ground_z)
         renderer = WorldRenderer(world, intrinsics, key)
         # no cache for the two timed models: the ms per view reported are real computations
         rend_model = RenderedVisibility(model.points, renderer, tolerance, cache_dir=False, plant_key=key)
@@ -109,7 +107,7 @@ def validate_plant(cloud: PlantCloud, out_dir, intrinsics: Intrinsics = Intrinsi
                 la = agreement(h, r, m)
                 leaf_rows.append({"view": v.index, "leaf": k, **asdict(la)})
             if rec is not None:
-                log_view(rec, renderer, v, model, h, r, a, ac)
+                rec.log_view(renderer, v, h, r, a, ac)
         sweep = []
         for rad in radii:
             hm = HPRVisibility(model.points, rad, frustum, plant_key=key)
@@ -133,7 +131,7 @@ def validate_plant(cloud: PlantCloud, out_dir, intrinsics: Intrinsics = Intrinsi
     write_csv_atomic(out / "leaves.csv", leaf_rows)
     write_json_atomic(out / "validation.json", summary)
     if rec is not None:
-        rec.disconnect()
+        rec.close(summary)
     return summary
 
 
