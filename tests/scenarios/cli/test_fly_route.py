@@ -9,6 +9,7 @@ from leafnbv.scenarios.cli.main import main
 from leafnbv.scenarios.cli.plant_jobs import BUNDLED_PLANT
 from leafnbv.scenarios.config.mission import MissionScenario
 from leafnbv.scenarios.mission.geometry import mission_geometry
+from leafnbv.scenarios.viz.readback import read_recording
 from leafnbv.scenarios.viz.rerun import entity_rows
 from leafnbv.sim.plant.io import read_plant
 
@@ -33,6 +34,10 @@ def test_fly_route_reports_and_records(tmp_path, capsys):
     assert s["max_tracking_error_m"] < 0.02
     rows = entity_rows(rrd)
     assert rows["/world/vehicle"] > 10 and "/world/flown_path" in rows and "/world/reference_path" in rows
+    c = read_recording(rrd)
+    assert [v.origin for v in c.views_of("3D")] == ["/world"]
+    assert c.panels["time_panel"]["TimePanelBlueprint:timeline"] == "sim_time"
+    assert c.entities["/world/vehicle"].timelines >= {"sim_time"}
 
 
 def test_bad_views_are_one_error_line(capsys):

@@ -1,13 +1,16 @@
 """HPR-versus-rendering validation: set agreement by hand, and a reduced run read back from its .rrd."""
 
+import csv
 import json
 
 import numpy as np
 import pytest
 
-from leafnbv.scenarios.viz.rerun import entity_rows
+from leafnbv.scenarios.viz.readback import read_recording
+from leafnbv.scenarios.viz.validation_rrd import BOTH, HPR_ONLY, RENDER_ONLY
 from leafnbv.scenarios.validate.visibility import agreement, validate_plant
 from leafnbv.sim.camera import Intrinsics
+from leafnbv.sim.plant.cloud import PLANT_CLASSES
 from leafnbv.sim.plant.generator import generate_plant
 
 
@@ -32,8 +35,29 @@ def test_reduced_validation_writes_tables_and_a_readable_recording(tmp_path):
     assert saved["mean_iou"] == s["mean_iou"]
     assert (tmp_path / "out" / "views.csv").read_text().count("\n") == 25
     assert (tmp_path / "out" / "leaves.csv").read_text().count("\n") == 1 + 24 * cloud.n_leaves
-    rows = entity_rows(rrd)
-    assert rows["/metrics/iou"] == 24 and rows["/metrics/iou_frustum"] == 24
-    assert rows["/world/agreement"] >= 24  # 24 clouds + the annotation context
-    assert "/world/plant" in rows and "/world/candidates/view_00/depth" in rows
-    assert sum(1 for e in rows if e.startswith("/world/candidates/view_") and e.endswith("/depth")) == 24
+    c = read_recording(rrd)
+    for e in ("/metrics/iou", "/metrics/iou_frustum", "/world/camera", "/world/camera/depth", "/world/camera/leaves"):
+        assert sorted(set(c.times(e, "view"))) == list(range(24)), e
+    # the agreement: model points once (static), then per view only their classes
+    assert c.entities["/world/agreement"].static and sorted(c.times("/world/agreement", "view")) == list(range(24))
+    classes = [np.asarray(v) for v in c.column("/world/agreement", "Points3D:class_ids") if v is not None]
+    model = cloud.crop_classes(PLANT_CLASSES).voxel_downsample(0.0015)
+    leaf = model.leaf_index >= 0
+    assert len(classes) == 24 and all(len(k) == len(model) for k in classes)
+    with open(tmp_path / "out" / "views.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    for k, row in zip(classes, rows):  # on leaf points the classes count what views.csv reports
+        assert np.sum(k[leaf] == BOTH) == int(row["n_both"])
+        assert np.sum(k[leaf] == BOTH) + np.sum(k[leaf] == HPR_ONLY) == int(row["n_hpr"])
+        assert np.sum(k[leaf] == BOTH) + np.sum(k[leaf] == RENDER_ONLY) == int(row["n_render"])
+    # every candidate's frustum (5 strips each) is drawn, grey; the current one is world/camera
+    (strips,) = c.column("/world/candidates/frustums", "LineStrips3D:strips")
+    assert len(strips) == 24 * 5
+    # the blueprint opens on the agreement: the leaf-coloured plant and the depth cloud hidden in 3D
+    (scene,) = c.views_of("3D")
+    for e in ("/world/plant", "/world/camera/depth", "/world/camera/leaves"):
+        assert scene.overrides[e]["EntityBehavior:visible"] is False
+    assert "/world/agreement" not in scene.overrides
+    assert sorted(v.contents[0] for v in c.views_of("2D")) == ["$origin/depth", "$origin/leaves"]
+    assert c.panels["time_panel"]["TimePanelBlueprint:timeline"] == "view"
+    assert "/world/scene/ground" in c.entities and "/legend" in c.entities
