@@ -5,8 +5,10 @@ PYTHON ?= python3
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.leafnbv-installed
 OUT    ?= runs/demo
+VALIDATION ?= runs/validation
+SHOTS  ?= runs/screenshots
 
-.PHONY: demo test bench syslibs clean
+.PHONY: demo test bench syslibs clean screenshots viewer-syslibs
 
 demo: $(STAMP)
 	$(VENV)/bin/leafnbv run scenarios/demo.toml --out $(OUT)
@@ -16,6 +18,24 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_plant.py
+
+# The demo's and the validation's recordings opened in the real Rerun viewer, headless (Xvfb and
+# Mesa's software Vulkan), screenshots into $(SHOTS): what a person sees on opening them.
+screenshots: viewer-syslibs $(STAMP)
+	$(VENV)/bin/leafnbv run scenarios/demo.toml --out $(OUT)
+	$(VENV)/bin/leafnbv validate-visibility assets/plant_A2_20220620_a.xyz --out $(VALIDATION) \
+	  --rrd $(VALIDATION)/validation.rrd --no-planner
+	$(PY) -m leafnbv.scenarios.viz.screenshots $(OUT)/mission.rrd $(VALIDATION)/validation.rrd --out $(SHOTS)
+
+# The headless viewer needs an X server without a display (xvfb) and a Vulkan driver (lavapipe).
+viewer-syslibs:
+	@if command -v Xvfb >/dev/null 2>&1 && ls /usr/share/vulkan/icd.d/lvp_icd.*.json >/dev/null 2>&1; then :; \
+	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
+	  echo "installing xvfb and mesa-vulkan-drivers (the headless viewer)"; \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq xvfb mesa-vulkan-drivers >/dev/null; \
+	else \
+	  echo "the headless viewer needs Xvfb and Mesa's Vulkan driver: install them (Debian/Ubuntu: sudo apt-get install xvfb mesa-vulkan-drivers), then run make screenshots again"; exit 1; \
+	fi
 
 $(STAMP): pyproject.toml | syslibs
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)

@@ -54,3 +54,14 @@ def test_the_eye_looks_at_the_plant_from_the_candidates_side_and_above():
     assert eye[0] > 0 and eye[1] > 0 and eye[2] > centre[2]
     assert np.linalg.norm(eye[:2]) > 0.3  # outside the candidates' cylinder
     assert np.allclose(target[:2], centre[:2])
+
+
+def test_the_screenshot_script_names_what_is_missing(monkeypatch, tmp_path, capsys):
+    from leafnbv.scenarios.viz import screenshots
+
+    monkeypatch.setattr(screenshots.shutil, "which", lambda name, path=None: None)
+    monkeypatch.setattr(screenshots, "glob", lambda pattern: [])
+    assert screenshots.main([str(tmp_path / "x.rrd"), "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: headless viewer: missing xvfb (Xvfb) and mesa-vulkan-drivers (lavapipe)")
+    assert "apt-get install xvfb mesa-vulkan-drivers" in err and err.count("\n") == 1
