@@ -175,7 +175,7 @@ def log_mission(rec, path: Path | None, spawn: bool = False, every: int = 12) ->
             if s == k:
                 _log_flight(r, log, k, every)
         if k < n:
-            view, frame = rec.frames[k]
+            _, frame = rec.frames[k]
             _log_capture(r, rec.steps[k], frame, k + 1, fresh)
     if n:
         r.set_time("step", sequence=n)
