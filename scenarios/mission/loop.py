@@ -38,7 +38,7 @@ from leafnbv.scenarios.evaluation.incremental import GrowingReconstruction
 from leafnbv.scenarios.mission.geometry import MissionGeometry, mission_geometry
 from leafnbv.scenarios.mission.record import MissionRecord, MissionStatus, Step, Transit
 from leafnbv.sim.camera import Intrinsics, NoiseModel, render
-from leafnbv.sim.plant.cloud import PlantCloud
+from leafnbv.sim.plant.cloud import OTHER, TABLE, PlantCloud
 from leafnbv.sim.quadrotor import QuadrotorBody, WindParams
 from leafnbv.sim.renderer import WorldRenderer
 from leafnbv.sim.world import SimWorld
@@ -201,6 +201,7 @@ def run_mission(s: MissionScenario, cloud: PlantCloud, on_step=None, progress: b
     with SimWorld() as world:
         world.load_plant(cloud, progress=progress)
         rec.leaf_meshes = world.plant.leaf_meshes
+        rec.scenery, rec.ground_z = cloud.crop_classes((OTHER, TABLE)), world.plant.ground_z
         predicted, rendered = _visibility_sets(s, model, cands, WorldRenderer(world, k, model.digest()))
         seen = np.zeros(len(model), bool)
         for r in rendered:

@@ -153,6 +153,10 @@ class MissionRecord:
     """Candidates excluded because the vehicle's body would touch the plant or scene there."""
     s1_note: str = ""
     """Why s1 is not the paper's (its view was unsafe), if it is not."""
+    scenery: PlantCloud | None = None
+    """The scene's non-plant points (class 7 other, e.g. the pot, and 8 table), metres world; for the recording."""
+    ground_z: float = float("nan")
+    """Height of the simulated ground plane, metres (NaN: none)."""
 
     @property
     def reconstruction(self) -> tuple[np.ndarray, np.ndarray]:
