@@ -1,25 +1,42 @@
-"""Geometric (SE(3)) tracking controller: reference position/velocity/acceleration/yaw -> rotor speeds.
+"""Geometric (SE(3)) tracking controller with integral action and motor-lag lead, gains designed from the vehicle.
 
-After Lee, Leok and McClamroch (2010): a desired force from PD on position
-and velocity plus feed-forward acceleration and gravity gives the desired
-thrust axis; yaw fixes the desired attitude; an attitude PD on SO(3) gives
-body torques; the X-configuration allocation inverts thrust and torques into
-rotor thrusts and so speeds.  Pure functions of their inputs: the controller
-holds no state.
+After Lee, Leok and McClamroch (2010): a desired force from PID on position
+(integral clamped against wind-up) plus feed-forward acceleration and
+gravity gives the desired thrust axis; yaw fixes the desired attitude; an
+attitude PD on SO(3) gives body torques; the X-configuration allocation
+inverts thrust and torques into rotor thrusts and so speeds.  The rotor
+speed commands pass a lead ``(tau s + 1) / (alpha tau s + 1)`` built on the
+vehicle's motor time constant, which takes most of the motor lag out of
+the loop (the rotors' own limits clip what it asks for).
+
+The gains are not tuned by hand: :func:`design_gains` takes the fastest
+gains of a one-parameter family whose linearised closed loop (position,
+attitude, motor lag, lead, one control period of delay) keeps a damping
+ratio of at least ``MIN_DAMPING`` for every motor time constant from half to
+twice the vehicle's figure, so a vehicle whose motors are slower or faster
+than its data sheet still flies.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Protocol
-
 import math
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Protocol
 
 import numpy as np
 
 from leafnbv.sim.quadrotor import QuadParams, allocation
 
 G = 9.81
+MIN_DAMPING = 0.3
+"""Smallest damping ratio :func:`design_gains` accepts over the motor-lag range."""
+LAG_RANGE = (0.5, 0.75, 1.0, 1.5, 2.0)
+"""Motor time constants, as multiples of the vehicle's figure, that the design must keep damped."""
+MAX_POSITION_BANDWIDTH = 5.5
+"""rad/s: position loops faster than this only amplify the jerk of the reference."""
+MAX_ATTITUDE_BANDWIDTH = 40.0
+"""rad/s."""
 
 
 @dataclass(frozen=True)
@@ -35,29 +52,107 @@ class Reference:
 
 @dataclass(frozen=True)
 class Gains:
-    """Controller gains, normalised by mass (position) and inertia (attitude), so presets share them."""
+    """Controller gains, normalised by mass (position) and inertia (attitude), so presets share their form."""
 
-    kp: float = 30.0
+    kp: float = 16.0
     """Position, 1/s^2."""
-    kv: float = 10.0
+    kv: float = 7.2
     """Velocity, 1/s."""
-    kr: float = 1100.0
+    ki: float = 12.8
+    """Position integral, 1/s^3."""
+    kr: float = 400.0
     """Attitude, 1/s^2."""
-    kw: float = 60.0
+    kw: float = 44.0
     """Body rate, 1/s."""
-    max_tilt_deg: float = 35.0
+    lead: float = 0.25
+    """alpha of the motor-lag lead (1 = no lead)."""
+    max_integral: float = 2.0
+    """The integral term's acceleration is clamped to this per axis, m/s^2 (anti wind-up)."""
 
 
 class Controller(Protocol):
     def command(self, state, reference: Reference) -> np.ndarray: ...
 
 
-@dataclass(frozen=True)
-class GeometricController:
-    """Implements :class:`Controller` for a :class:`~sim.quadrotor.QuadParams` vehicle."""
+def _closed_loop(kp, kv, ki, kr, kw, tau, tau_lead, alpha, delay, lateral=True) -> np.ndarray:
+    """State matrix of one linearised axis: position, velocity, [tilt, rate,] actuator, delayed command,
+    lead state, position integral.  Lateral: x'' = g tilt, tilt'' = torque / J; vertical: z'' = thrust / m."""
+    n = 8 if lateral else 6
+    m = np.zeros((n, n))
+    m[0, 1] = 1.0
+    if lateral:
+        m[1, 2], m[2, 3], m[3, 4] = G, 1.0, 1.0
+        act, cmd, lead_s, integ = 4, 5, 6, 7
+        row = np.zeros(n)
+        row[[2, 3, 0, 1, integ]] = -kr, -kw, -kr * kp / G, -kr * kv / G, -kr * ki / G
+    else:
+        m[1, 2] = 1.0
+        act, cmd, lead_s, integ = 2, 3, 4, 5
+        row = np.zeros(n)
+        row[[0, 1, integ]] = -kp, -kv, -ki
+    m[act, act] = -1.0 / tau
+    m[act, cmd] = 1.0 / (alpha * tau)
+    m[act, lead_s] = (1.0 - 1.0 / alpha) / tau
+    m[cmd] = row / delay
+    m[cmd, cmd] -= 1.0 / delay
+    m[lead_s, cmd], m[lead_s, lead_s] = 1.0 / (alpha * tau_lead), -1.0 / (alpha * tau_lead)
+    m[integ, 0] = 1.0
+    return m
 
-    params: QuadParams
-    gains: Gains = Gains()
+
+def min_damping(g: Gains, tau_lead: float, taus, delay: float) -> float:
+    """Smallest damping ratio of the linearised closed loop over the motor time constants ``taus`` (s)."""
+    worst = math.inf
+    for tau in taus:
+        for lateral in (True, False):
+            ev = np.linalg.eigvals(_closed_loop(g.kp, g.kv, g.ki, g.kr, g.kw, tau, tau_lead, g.lead, delay, lateral))
+            ev = ev[np.abs(ev) > 1e-9]
+            worst = min(worst, float((-ev.real / np.abs(ev)).min()))
+    return worst
+
+
+@lru_cache(maxsize=32)
+def design_gains(params: QuadParams, dt: float = 1.0 / 240.0) -> Gains:
+    """The fastest gains of the family below whose closed loop stays damped over ``LAG_RANGE`` x tau.
+
+    Family: attitude natural frequency w_a (damping z_a), position w_p = r w_a
+    with damping 0.9, integral 0.2 w_p^3; the lead uses the vehicle's tau.
+    """
+    tau = params.motor_tau
+    taus = [f * tau for f in LAG_RANGE]
+    best, best_wp = None, -1.0
+    for wa in np.arange(2.0, MAX_ATTITUDE_BANDWIDTH + 1e-9, 1.0):
+        for za in (0.7, 0.9, 1.1):
+            for r in (0.15, 0.2, 0.25, 0.3):
+                wp = min(r * wa, MAX_POSITION_BANDWIDTH)
+                if wp <= best_wp:
+                    continue
+                g = Gains(kp=float(wp * wp), kv=float(1.8 * wp), ki=float(0.2 * wp**3), kr=float(wa * wa), kw=float(2 * za * wa))
+                if min_damping(g, tau, taus, dt) >= MIN_DAMPING:
+                    best, best_wp = g, wp
+    if best is None:
+        raise ValueError(f"no gains keep {params.name} damped for motor time constants {taus} s")
+    return best
+
+
+class GeometricController:
+    """Implements :class:`Controller` for a :class:`~sim.quadrotor.QuadParams` vehicle, called every ``dt`` s.
+
+    Holds the position integral and the lead filter's state: use one per body
+    and :meth:`reset` it when the body is moved.
+    """
+
+    def __init__(self, params: QuadParams, gains: Gains | None = None, dt: float = 1.0 / 240.0):
+        self.params, self.dt = params, float(dt)
+        self.gains = gains if gains is not None else design_gains(params, self.dt)
+        tl = self.gains.lead * params.motor_tau
+        self._phi = math.exp(-self.dt / tl) if tl > 0 else 0.0
+        self.reset()
+
+    def reset(self) -> None:
+        self.integral = np.zeros(3)
+        """Position error integral, m s, world."""
+        self._lead_state: np.ndarray | None = None
 
     def command(self, state, reference: Reference) -> np.ndarray:
         """(4,) rotor speed commands, rad/s, for ``state`` (a BodyState) to follow ``reference``.
@@ -73,12 +168,19 @@ class GeometricController:
         r20, r21, r22 = 2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)
         pos, vel, om = state.position, state.velocity, state.omega
         rp, rv, ra = reference.position, reference.velocity, reference.acceleration
-        ax = -g.kp * (pos[0] - rp[0]) - g.kv * (vel[0] - rv[0]) + ra[0]
-        ay = -g.kp * (pos[1] - rp[1]) - g.kv * (vel[1] - rv[1]) + ra[1]
-        az = -g.kp * (pos[2] - rp[2]) - g.kv * (vel[2] - rv[2]) + ra[2] + G
+        ex, ey, ez = float(pos[0] - rp[0]), float(pos[1] - rp[1]), float(pos[2] - rp[2])
+        # integral with anti wind-up: each axis's term is clamped to max_integral
+        it = self.integral
+        lim = g.max_integral / g.ki if g.ki > 0 else 0.0
+        it[0] = min(max(it[0] + ex * self.dt, -lim), lim)
+        it[1] = min(max(it[1] + ey * self.dt, -lim), lim)
+        it[2] = min(max(it[2] + ez * self.dt, -lim), lim)
+        ax = -g.kp * ex - g.kv * (vel[0] - rv[0]) - g.ki * it[0] + ra[0]
+        ay = -g.kp * ey - g.kv * (vel[1] - rv[1]) - g.ki * it[1] + ra[1]
+        az = -g.kp * ez - g.kv * (vel[2] - rv[2]) - g.ki * it[2] + ra[2] + G
         # limit the tilt the controller may ask for
         horiz = math.hypot(ax, ay)
-        max_h = max(az, 0.2 * G) * math.tan(math.radians(g.max_tilt_deg))
+        max_h = max(az, 0.2 * G) * math.tan(math.radians(p.max_tilt_deg))
         if horiz > max_h:
             ax, ay = ax * max_h / horiz, ay * max_h / horiz
         az = max(az, 0.2 * G)
@@ -114,4 +216,12 @@ class GeometricController:
         ty = jy * (-g.kr * ery - g.kw * ewy) + (wz * jx * wx - wx * jz * wz)
         tz = jz * (-g.kr * erz - g.kw * ewz) + (wx * jy * wy - wy * jx * wx)
         rotor_thrust = allocation(p)[1] @ np.array([thrust, tx, ty, tz])
-        return np.sqrt(np.clip(rotor_thrust, 0.0, None) / p.k_f)
+        want = np.sqrt(np.clip(rotor_thrust, 0.0, None) / p.k_f)
+        if g.lead >= 1.0:
+            return want
+        # lead (tau s + 1) / (alpha tau s + 1) = 1 / alpha + (1 - 1 / alpha) / (alpha tau s + 1)
+        if self._lead_state is None:
+            self._lead_state = want.copy()
+        out = want / g.lead + (1.0 - 1.0 / g.lead) * self._lead_state
+        self._lead_state = self._phi * self._lead_state + (1.0 - self._phi) * want
+        return out

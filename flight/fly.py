@@ -4,8 +4,12 @@
 reference sampled from each Ruckig leg, holds the final reference until the
 vehicle has settled (position and speed within tolerance for a dwell time),
 and stops with a status: ``OK``, ``COLLISION`` (and what was hit),
-``DIVERGED`` (too far from the reference or tipped over) or ``TIMEOUT``
-(never settled).  The flown length is the integral of the body's speed.
+``TRACKING_ERROR`` (farther from the reference than the scenario allows),
+``DIVERGED`` (lost: far from the reference or tipped over) or ``TIMEOUT``
+(never settled).  A leg that is not settled after (a routing point flown
+through) hands its left-over fraction of a step to the next leg, so a chain
+of legs is flown as one continuous reference.  The flown length is the
+integral of the body's speed.
 """
 
 from __future__ import annotations
@@ -25,12 +29,14 @@ class FlightStatus(str, Enum):
     COLLISION = "COLLISION"
     DIVERGED = "DIVERGED"
     TIMEOUT = "TIMEOUT"
+    TRACKING_ERROR = "TRACKING_ERROR"
 
     def __str__(self) -> str:
         return self.value
 
 
 OK, COLLISION, DIVERGED, TIMEOUT = FlightStatus.OK, FlightStatus.COLLISION, FlightStatus.DIVERGED, FlightStatus.TIMEOUT
+TRACKING_ERROR = FlightStatus.TRACKING_ERROR
 
 
 @dataclass(frozen=True)
@@ -46,6 +52,8 @@ class FlyParams:
     diverge_distance: float = 0.3
     """Metres of tracking error that count as DIVERGED."""
     max_tilt_deg: float = 70.0
+    max_tracking_error: float | None = None
+    """Metres of tracking error that end the flight as TRACKING_ERROR (None: only DIVERGED)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -113,9 +121,11 @@ def fly(world, vehicle, legs: list[Leg], controller: Controller, params: FlyPara
     reports, status, hit = [], OK, ""
     t = t0
     cos_tilt = np.cos(np.radians(params.max_tilt_deg))
+    carry = 0.0
     for li, leg in enumerate(legs):
         settle = settle_after is None or li in settle_after
-        flown, max_err, t_leg = 0.0, 0.0, 0.0
+        flown, max_err, t_leg = 0.0, 0.0, carry
+        carry = 0.0
         steady, settle_time = 0.0, float("nan")
         while True:
             p_ref, v_ref, a_ref, yaw, yaw_rate, pitch = leg.at(t_leg)
@@ -129,8 +139,15 @@ def fly(world, vehicle, legs: list[Leg], controller: Controller, params: FlyPara
             if err > params.diverge_distance or rot[2, 2] < cos_tilt:
                 status, hit = DIVERGED, f"tracking error {err:.3f} m, tilt {np.degrees(np.arccos(np.clip(rot[2, 2], -1, 1))):.0f} deg"
                 break
+            if params.max_tracking_error is not None and err > params.max_tracking_error:
+                status, hit = TRACKING_ERROR, (f"tracking error {err:.3f} m above {params.max_tracking_error:.3f} m "
+                                               f"on leg {li} at {t_leg:.2f} s")
+                break
             if t_leg >= leg.duration:
                 if not settle:
+                    carry = t_leg - leg.duration
+                    for v in rows.values():  # the next leg records this instant from its own start
+                        v.pop()
                     break
                 steady = steady + dt if (err <= params.settle_position and speed <= params.settle_speed) else 0.0
                 if steady >= params.dwell:

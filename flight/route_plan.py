@@ -1,20 +1,35 @@
-"""Legs for a sequence of stops: collision-safe routes between them, flown as Ruckig legs.
+"""Legs for a sequence of stops: collision-safe routes between them, flown as one smooth Ruckig chain.
 
 A *stop* is a body waypoint where the vehicle must hold (a view, where the
 camera captures).  Between two stops :func:`~leafnbv.flight.routing.route`
-finds a path clear of the plant (straight, or an arc around it); each
-segment of that path is a jerk-limited leg.  Heading and gimbal pitch stay
-those of the departing stop until the last segment, which turns them to the
-arriving stop's.
+finds a path clear of the plant (straight, or an arc around it).  The
+vehicle flies through that path's inner points without stopping: each
+segment is a jerk-limited leg that ends with the velocity
+:func:`~leafnbv.flight.trajectory.pass_through_speeds` gives there, so the
+chain is one trajectory whose velocity and acceleration are continuous, at
+rest only at the stops.  A smooth chain cuts the corners of the polyline a
+little; it is sampled and must keep the same clearance from the plant that
+routing kept (``min(clearance, 0.95 x the end points' own)``), or its
+pass-through speeds are lowered until it does (at worst, rest at every
+point).  Heading and gimbal pitch stay those of the departing stop until the
+last segment, which turns them to the arriving stop's.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from leafnbv.flight.routing import Obstacle, RoutingParams, route
+from leafnbv.flight.smooth import smooth_legs
 from leafnbv.flight.trajectory import Leg, Limits, Waypoint, plan_chain
 from leafnbv.sim.quadrotor import QuadParams
+
+BOX_MARGIN = 0.005
+"""Metres the collision box of a smooth route must keep from the plant."""
+MERGE_DISTANCE = 1e-3
+"""Metres: consecutive route points closer than this are one point (an arc starts where its view is)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -32,17 +47,72 @@ class RoutePlan:
 
 
 def limits_of(p: QuadParams) -> Limits:
-    """The travel limits a vehicle's figures allow."""
+    """The travel limits a vehicle's figures allow (checked: :func:`~leafnbv.flight.limits.check_limits`)."""
+    from leafnbv.flight.limits import check_limits
+
+    check_limits(p)
     return Limits(p.max_speed, p.max_accel, p.max_jerk, p.max_yaw_rate)
 
 
+def _reference_clearance(legs: list[Leg], obstacle: Obstacle, dt: float = 0.01) -> float:
+    pts = np.vstack([leg.sample(dt).position for leg in legs])
+    return float(obstacle.tree.query(pts, k=1)[0].min())
+
+
+def box_clear(legs: list, obstacle: Obstacle, half_extent, margin: float = 0.0, dt: float = 0.02) -> bool:
+    """Whether a level box of ``half_extent`` (body frame, m) at the legs' sampled reference and heading keeps
+    ``margin`` metres from every plant point."""
+    h = np.asarray(half_extent, float)
+    reach = float(np.linalg.norm(h)) + margin
+    pts = obstacle.tree.data
+    for leg in legs:
+        smp = leg.sample(dt)
+        for p, yaw in zip(smp.position, smp.yaw):
+            near = obstacle.tree.query_ball_point(p, reach)
+            if not near:
+                continue
+            d = pts[near] - p
+            c, s = np.cos(yaw), np.sin(yaw)
+            local = np.abs(np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1], d[:, 2]], 1))
+            if (np.sqrt((np.maximum(local - h, 0.0) ** 2).sum(1)) < margin).any():
+                return False
+    return True
+
+
+def smooth_chain(a: Waypoint, b: Waypoint, path: np.ndarray, limits: Limits, obstacle: Obstacle | None = None,
+                 need: float = 0.0, half_extent=None) -> list:
+    """Legs from stop ``a`` through the inner points of ``path`` (K, 3) to stop ``b``, clear by ``need`` metres.
+
+    One smooth trajectory (:func:`~leafnbv.flight.smooth.smooth_legs`) if its reference keeps ``need``
+    (and, given the body's ``half_extent``, its collision box stays off the plant), else rest-to-rest
+    legs along the polyline.
+    """
+    pts = [np.asarray(a.position, float)]
+    for q in np.asarray(path, float)[1:-1]:
+        if np.linalg.norm(q - pts[-1]) > MERGE_DISTANCE:
+            pts.append(q)
+    if np.linalg.norm(np.asarray(b.position, float) - pts[-1]) <= MERGE_DISTANCE and len(pts) > 1:
+        pts.pop()
+    pts.append(np.asarray(b.position, float))
+    if len(pts) > 2:
+        legs = smooth_legs(a, b, np.array(pts), limits)
+        if obstacle is None or (_reference_clearance(legs, obstacle) >= need
+                                and (half_extent is None or box_clear(legs, obstacle, half_extent, BOX_MARGIN))):
+            return legs
+    chain = [a] + [Waypoint(q, a.yaw, a.pitch) for q in pts[1:-1]] + [b]
+    return plan_chain(chain, limits)
+
+
 def plan_route(stops: list[Waypoint], obstacle: Obstacle, limits: Limits,
-               routing: RoutingParams = RoutingParams()) -> RoutePlan:
-    """Collision-safe legs from ``stops[0]`` through every stop in order."""
+               routing: RoutingParams = RoutingParams(), half_extent=None) -> RoutePlan:
+    """Collision-safe legs from ``stops[0]`` through every stop in order, at rest only at the stops.
+
+    ``half_extent`` (the vehicle's collision box, m) makes a smooth route also keep its box off the plant.
+    """
     legs, ends = [], []
     for a, b in zip(stops[:-1], stops[1:]):
         path = route(a.position, b.position, obstacle, routing)
-        chain = [a] + [Waypoint(p, a.yaw, a.pitch) for p in path[1:-1]] + [b]
-        legs.extend(plan_chain(chain, limits))
+        d_end = float(obstacle.tree.query(np.vstack([a.position, b.position]), k=1)[0].min())
+        legs.extend(smooth_chain(a, b, path, limits, obstacle, min(routing.clearance, 0.95 * d_end), half_extent))
         ends.append(len(legs) - 1)
     return RoutePlan(tuple(stops), tuple(legs), tuple(ends))

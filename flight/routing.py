@@ -96,7 +96,10 @@ def route(a, b, obstacle: Obstacle, params: RoutingParams = RoutingParams()) -> 
         # chords between arc points at angular step s stay outside r cos(s/2): keep that within 5 mm of r
         max_step = min(np.radians(params.max_arc_step_deg), 2 * np.arccos(max(0.0, 1 - 0.005 / r)))
         path = _arc(a, b, obstacle.axis_xy, r, max_step)
-        if min_clearance(path, obstacle, params.sample_step) >= need:
+        # the arc itself keeps the full clearance; only the legs out to it and back may come as close
+        # as their end points are
+        if (min_clearance(path[1:-1], obstacle, params.sample_step) >= params.clearance
+                and min_clearance(path, obstacle, params.sample_step) >= need):
             return path
     raise RoutingError(f"no route from {a.round(3).tolist()} to {b.round(3).tolist()} keeps {need:.3f} m from the plant "
                        f"(arcs tried up to r = {r:.3f} m)")

@@ -6,12 +6,13 @@ velocity, acceleration and jerk within the vehicle's limits each axis gets
 the limit times its share of the unit direction (FACTS.md).  Yaw and gimbal
 pitch are a second 2-DOF problem given the position leg's duration as its
 minimum, so they arrive together.  Ruckig's intermediate waypoints need its
-cloud service offline, so routes are chains of legs.
+cloud service offline, so routes are chains of legs; a route flown through
+its waypoints without stopping is :mod:`~leafnbv.flight.smooth`.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -70,7 +71,7 @@ def wrap_angle(a: float) -> float:
 
 @dataclass(frozen=True, eq=False)
 class Leg:
-    """One rest-to-rest leg; ``planned_length`` is the reference path's length, metres."""
+    """One leg; ``planned_length`` is the reference path's length, metres; velocities (3,) m/s world at its ends."""
 
     start: Waypoint
     end: Waypoint
@@ -79,6 +80,13 @@ class Leg:
     _pos: object
     _ang: object
     _yaw0: float
+    start_velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    end_velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    @property
+    def passes_through(self) -> bool:
+        """True if the leg ends moving (the vehicle must not settle there)."""
+        return bool(np.any(self.end_velocity != 0))
 
     def at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, float, float]:
         """Reference at time ``t`` s (clamped to the leg): position, velocity, acceleration, yaw, yaw rate, pitch."""

@@ -8,16 +8,58 @@ the optical axis, recovered from the z-buffer as
 ``z = far * near / (far - (far - near) * d)`` (FACTS.md).  Pixel (row i,
 column j) covers image coordinates [j, j+1) x [i, i+1); its ray passes
 through the pixel centre (j + 0.5, i + 0.5).
+
+The RealSense D405 model: depth noise from stereo geometry,
+``sigma_z = z^2 sigma_d / (f b)`` with the 18 mm baseline ``b``, the focal
+length ``f`` in pixels of the chosen resolution and a subpixel disparity
+error ``sigma_d`` chosen so that sigma_z at 0.50 m is Intel's +/-2 % at the
+D405's full depth resolution (1280 x 720): 0.486 px.  Lower resolutions have
+a shorter focal length in pixels and so more noise.  Optional spatially
+correlated noise (a Gaussian-filtered field) and flying pixels at depth
+edges.  The scene is rendered with a near clip plane of a few millimetres,
+far inside the sensor's minimum depth, so a leaf closer than that still
+occludes what is behind it; its pixels read invalid (NaN), as the real
+sensor returns no depth there.  Minimum depth by resolution: Intel's table
+(1280x720 100 mm, 848x480 70 mm, 640x360 55 mm, 480x270 45 mm, 424x240
+40 mm), interpolated on the image width.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 _RDF_TO_GL = np.diag([1.0, -1.0, -1.0])
+
+D405_HFOV_DEG, D405_VFOV_DEG = 87.0, 58.0
+"""Depth field of view, degrees (Intel)."""
+D405_BASELINE = 0.018
+"""Stereo baseline, m (Intel's realsense-ros D405 model: infra2 18 mm from infra1)."""
+D405_ACCURACY = (0.50, 0.02, 1280)
+"""(distance m, relative depth error, image width px): Intel's +/-2 % at 50 cm, taken as one standard
+deviation at the D405's full depth resolution."""
+D405_MIN_DEPTH = ((424, 0.040), (480, 0.045), (640, 0.055), (848, 0.070), (1280, 0.100))
+"""(image width px, minimum depth m): Intel's table for the D401/D405."""
+D405_MAX_DEPTH = 0.50
+"""m: the top of Intel's ideal range (7-50 cm); depth beyond reads invalid here."""
+RENDER_NEAR = 0.005
+"""m: the clip plane the scene is rendered with, inside any minimum depth (the D405's depth origin
+is 3.7 mm behind its front glass, so nothing can be nearer)."""
+
+
+def d405_min_depth(width: int) -> float:
+    """Minimum depth, m, at an image ``width`` (Intel's table, linear between its rows, clamped)."""
+    w, z = zip(*D405_MIN_DEPTH)
+    return float(np.interp(width, w, z))
+
+
+def d405_subpixel() -> float:
+    """The subpixel disparity error sigma_d (px) that gives Intel's accuracy figure (``D405_ACCURACY``)."""
+    z, rel, width = D405_ACCURACY
+    f = 0.5 * width / np.tan(np.radians(D405_HFOV_DEG) / 2)
+    return float(rel * z * f * D405_BASELINE / z**2)
 
 
 @dataclass(frozen=True)
@@ -30,7 +72,8 @@ class Intrinsics:
     fy: float
     cx: float
     cy: float
-    near: float = 0.07
+    near: float = 0.04
+    """Minimum valid depth, m (the sensor's minimum range; nearer surfaces still occlude)."""
     far: float = 0.50
 
     def __post_init__(self):
@@ -40,7 +83,7 @@ class Intrinsics:
             raise ValueError(f"need 0 < near < far, got near={self.near}, far={self.far}")
 
     @staticmethod
-    def from_fov(width: int, height: int, hfov_deg: float, vfov_deg: float, near: float = 0.07, far: float = 0.50) -> "Intrinsics":
+    def from_fov(width: int, height: int, hfov_deg: float, vfov_deg: float, near: float = 0.04, far: float = 0.50) -> "Intrinsics":
         """Centred pinhole with the given horizontal and vertical fields of view."""
         fx = 0.5 * width / np.tan(np.radians(hfov_deg) / 2)
         fy = 0.5 * height / np.tan(np.radians(vfov_deg) / 2)
@@ -48,8 +91,8 @@ class Intrinsics:
 
     @staticmethod
     def d405(width: int = 424, height: int = 240) -> "Intrinsics":
-        """RealSense D405-like: ~87 x 58 degrees, 7-50 cm usable range (FACTS.md)."""
-        return Intrinsics.from_fov(width, height, 87.0, 58.0, 0.07, 0.50)
+        """RealSense D405: 87 x 58 degrees, minimum depth of that resolution (Intel's table) to 0.50 m."""
+        return Intrinsics.from_fov(width, height, D405_HFOV_DEG, D405_VFOV_DEG, d405_min_depth(width), D405_MAX_DEPTH)
 
     def fov_deg(self) -> tuple[float, float]:
         """(horizontal, vertical) field of view, degrees."""
@@ -74,14 +117,32 @@ class Intrinsics:
 
 @dataclass(frozen=True)
 class NoiseModel:
-    """Depth sensor noise: axial error growing with z^2, dropout at grazing angles and at random."""
+    """Stereo depth noise: axial error from disparity, dropout at grazing angles and at random, flying pixels."""
 
-    sigma_per_m2: float = 0.004
-    """Axial standard deviation = this x z^2 (metres; 1 mm at 0.5 m)."""
+    subpixel: float = field(default_factory=d405_subpixel)
+    """Disparity error sigma_d, pixels (default: the D405's, from Intel's accuracy figure)."""
+    baseline: float = D405_BASELINE
+    """Stereo baseline b, metres."""
+    sigma_per_m2: float = 0.0
+    """If positive, the axial standard deviation is this x z^2 (metres) instead of z^2 sigma_d / (f b)."""
+    correlation_px: float = 0.0
+    """Standard deviation (pixels) of the Gaussian that correlates the noise in space (0: independent)."""
+    flying_pixels: float = 0.0
+    """Probability that a pixel at a depth edge takes a depth between the two surfaces."""
+    edge_jump: float = 0.01
+    """Metres of depth difference to a neighbour that make a depth edge."""
     grazing_deg: float = 78.0
     """Pixels whose surface is seen more obliquely than this (from the depth gradient) drop out."""
     dropout: float = 0.01
     """Fraction of remaining valid pixels dropped at random."""
+
+    def sigma_per_z2(self, k: "Intrinsics") -> float:
+        """Axial standard deviation / z^2 (1/m) at the intrinsics ``k``."""
+        return self.sigma_per_m2 if self.sigma_per_m2 > 0 else self.subpixel / (k.fx * self.baseline)
+
+    def sigma(self, z, k: "Intrinsics"):
+        """Axial standard deviation, metres, at depth ``z`` (metres)."""
+        return self.sigma_per_z2(k) * np.asarray(z, float) ** 2
 
 
 @dataclass(frozen=True, eq=False)
@@ -155,13 +216,14 @@ def render(world, cam_to_world: np.ndarray, intrinsics: Intrinsics = Intrinsics.
            timestamp: float | None = None) -> DepthFrame:
     """Render depth and segmentation of ``world`` (a :class:`~sim.world.SimWorld`) from ``cam_to_world``.
 
-    The z-buffer is rendered with clip planes slightly wider than the usable
-    range, so that surfaces just outside it are reported invalid rather than clipped
+    The z-buffer is rendered from ``RENDER_NEAR`` (far inside the minimum
+    depth, so close surfaces occlude) to twice the usable range, so that
+    surfaces outside [near, far] are reported invalid rather than clipped
     into something else.  ``noise`` needs ``rng``.
     """
     pb, c = world.pb, world.client
     k = intrinsics
-    near, far = 0.5 * k.near, 2.0 * k.far
+    near, far = min(RENDER_NEAR, 0.5 * k.near), 2.0 * k.far
     view = view_matrix_gl(cam_to_world)
     # TinyRenderer samples pixel (i, j) at image point (j, i + 1) of the projection it is given
     # (measured: back-projected planes are exact to 1e-7 m); shift the principal point by half a
@@ -194,7 +256,7 @@ def render(world, cam_to_world: np.ndarray, intrinsics: Intrinsics = Intrinsics.
 
 
 def _apply_noise(z: np.ndarray, valid: np.ndarray, k: Intrinsics, noise: NoiseModel, rng: np.random.Generator):
-    """Axial z^2 noise, grazing-angle and random dropout; returns (z, valid)."""
+    """Axial stereo noise, flying pixels, grazing-angle and random dropout; returns (z, valid)."""
     zz = np.where(valid, z, np.nan)
     # surface slope from the depth gradient: tan(angle) = |dz/dx| in metric units
     gy, gx = np.gradient(zz)
@@ -203,6 +265,33 @@ def _apply_noise(z: np.ndarray, valid: np.ndarray, k: Intrinsics, noise: NoiseMo
         dzdy = gy * k.fy / zz
         cos = 1.0 / np.sqrt(1.0 + dzdx**2 + dzdy**2)
     grazing = ~(cos >= np.cos(np.radians(noise.grazing_deg)))  # NaN gradients (edges) count as grazing
-    keep = valid & ~grazing & (rng.random(z.shape) >= noise.dropout)
-    noisy = z + rng.normal(0.0, 1.0, z.shape) * noise.sigma_per_m2 * z**2
-    return noisy, keep
+    keep = valid & (rng.random(z.shape) >= noise.dropout)
+    white = rng.normal(0.0, 1.0, z.shape)
+    if noise.correlation_px > 0:
+        from scipy.ndimage import gaussian_filter
+
+        # filtering white noise by a unit-sum Gaussian leaves a variance of sum(kernel^2); rescale to 1
+        impulse = np.zeros((int(8 * noise.correlation_px) | 1,) * 2)
+        impulse[impulse.shape[0] // 2, impulse.shape[1] // 2] = 1.0
+        gain = np.sqrt(np.sum(gaussian_filter(impulse, noise.correlation_px, mode="constant") ** 2))
+        white = gaussian_filter(white, noise.correlation_px, mode="reflect") / gain
+    noisy = z + white * noise.sigma(z, k)
+    if noise.flying_pixels > 0:
+        # a pixel next to a depth edge may return a depth between its surface and its neighbour's
+        other = np.full(z.shape, np.nan)
+        for axis in (0, 1):
+            for shift in (1, -1):
+                nb = np.roll(zz, shift, axis=axis)
+                if axis == 0:
+                    nb[0 if shift == 1 else -1, :] = np.nan
+                else:
+                    nb[:, 0 if shift == 1 else -1] = np.nan
+                with np.errstate(invalid="ignore"):
+                    take = (np.abs(nb - zz) > noise.edge_jump) & np.isnan(other)
+                other[take] = nb[take]
+        fly = valid & ~np.isnan(other) & (rng.random(z.shape) < noise.flying_pixels)
+        mix = rng.random(z.shape)
+        noisy = np.where(fly, z + mix * (other - z), noisy)
+        grazing &= ~fly
+    keep &= ~grazing
+    return noisy, keep & (noisy >= k.near) & (noisy <= k.far)

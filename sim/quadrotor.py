@@ -1,37 +1,43 @@
-"""The quadrotor body in pybullet and its rotor model.
+"""The quadrotor body in pybullet and its rotor and drag model.
 
 Rotor model (applied every physics step): each rotor's speed w follows its
-command through a first-order lag ``tau`` and is clipped to [w_min, w_max];
-it produces thrust ``k_f w^2`` along body z at the rotor's position and a
-reaction torque ``k_m w^2`` about body z (sign by spin direction).  The four
-thrusts and torques are summed into one wrench about the centre of mass
-(identical for a rigid body, and two pybullet calls instead of eight); body
-drag ``-c v`` acts at the centre of mass.  Optional wind is a seeded
-Ornstein-Uhlenbeck force.  Rotor speeds are rad/s; body frame FLU (x forward,
-y left, z up), X configuration with rotors 0 front-left, 1 rear-left,
-2 rear-right, 3 front-right.
+command through a first-order lag ``motor_tau`` (discretised exactly) and
+is clipped to [w_min, w_max]; it produces thrust ``k_f w^2`` along body z
+at the rotor's position and a reaction torque ``k_m w^2`` about body z
+(sign by spin direction).  The four thrusts and torques are summed into one
+wrench about the centre of mass (identical for a rigid body, and two
+pybullet calls instead of eight).  Drag acts on the velocity relative to
+the air ``v_a`` (body frame), as RotorPy models it: parasitic
+``-|v_a| C_D v_a`` and rotor drag ``-(sum w) diag(k_d, k_d, k_z) v_a``
+(summed at the centre of mass).  Wind (:mod:`~leafnbv.sim.wind`) is air
+velocity, so it acts only through that drag.  Rotor speeds are rad/s; body
+frame FLU (x forward, y left, z up), X configuration with rotors 0
+front-left, 1 rear-left, 2 rear-right, 3 front-right.  The presets and the
+sources of their figures are in :mod:`~leafnbv.sim.vehicles`.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from leafnbv import ASSETS_DIR
+from leafnbv.sim.wind import Wind, WindParams
 
+G = 9.81
 RPM2_TO_RAD2 = (60.0 / (2.0 * np.pi)) ** 2  # N/RPM^2 -> N/(rad/s)^2
 
 
 @dataclass(frozen=True)
 class QuadParams:
-    """Physical figures of a quadrotor (SI)."""
+    """Physical figures of a quadrotor (SI); :mod:`~leafnbv.sim.vehicles` gives each preset's sources."""
 
     name: str
     urdf: str
     """File in assets/."""
     mass: float
-    """kg."""
+    """kg, payload included."""
     inertia: tuple[float, float, float]
     """Principal moments Ixx, Iyy, Izz, kg m^2."""
     arm: float
@@ -43,12 +49,22 @@ class QuadParams:
     w_max: float
     """Rotor speed limit, rad/s."""
     w_min: float = 0.0
-    motor_tau: float = 0.03
+    motor_tau: float = 0.072
     """Motor time constant, s."""
-    body_drag: float = 0.01
-    """Linear drag, N/(m/s)."""
+    rotor_radius: float = 0.023
+    """Propeller radius, m."""
+    parasitic_drag: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """C_D per body axis, N/(m/s)^2."""
+    rotor_drag: tuple[float, float] = (0.0, 0.0)
+    """k_d (in the rotor plane) and k_z (along body z), N/((rad/s) (m/s)): force per rotor speed and airspeed."""
+    collision_half_extent: tuple[float, float, float] = (0.0534, 0.0534, 0.0145)
+    """Half-sizes of the URDF's collision box, m, body frame (x, y spanning the rotor discs)."""
     camera_offset: tuple[float, float, float] = (0.03, 0.0, -0.004)
     """Gimbal joint position in the body frame, m (matches the URDF)."""
+    payload_mass: float = 0.0
+    """kg of ``mass`` that is payload (the camera)."""
+    max_tilt_deg: float = 35.0
+    """Tilt the controller may command, degrees."""
     max_speed: float = 0.5
     """Travel limits for trajectories: speed m/s, acceleration m/s^2, jerk m/s^3."""
     max_accel: float = 1.0
@@ -59,7 +75,21 @@ class QuadParams:
     @property
     def hover_speed(self) -> float:
         """Rotor speed at hover, rad/s."""
-        return float(np.sqrt(self.mass * 9.81 / (4 * self.k_f)))
+        return float(np.sqrt(self.mass * G / (4 * self.k_f)))
+
+    @property
+    def max_thrust(self) -> float:
+        """N, all rotors at ``w_max``."""
+        return float(4 * self.k_f * self.w_max**2)
+
+    @property
+    def thrust_to_weight(self) -> float:
+        return self.max_thrust / (self.mass * G)
+
+    @property
+    def body_radius(self) -> float:
+        """Horizontal half-diagonal of the collision box, m: no part of the body is farther from its axis."""
+        return float(np.hypot(self.collision_half_extent[0], self.collision_half_extent[1]))
 
     def rotor_positions(self) -> np.ndarray:
         """(4, 3) m, body frame: front-left, rear-left, rear-right, front-right."""
@@ -77,36 +107,17 @@ class QuadParams:
 
 
 def crazyflie() -> QuadParams:
-    """Crazyflie 2.x-class figures (FACTS.md, public URDF/params): 0.027 kg, arm 39.7 mm,
-    k_f 3.16e-10 N/RPM^2, k_m 7.94e-12 N m/RPM^2, thrust-to-weight 2.25 (sets w_max).
-    Motor time constant 0.03 s and body drag are estimates for a 27 g craft."""
-    k_f = 3.16e-10 * RPM2_TO_RAD2
-    mass = 0.027
-    w_max = float(np.sqrt(2.25 * mass * 9.81 / (4 * k_f)))
-    return QuadParams("crazyflie", "quadrotor_cf2.urdf", mass, (1.4e-5, 1.4e-5, 2.17e-5), 0.0397, k_f,
-                      7.94e-12 * RPM2_TO_RAD2, w_max)
+    """The Crazyflie 2.x preset (:func:`leafnbv.sim.vehicles.crazyflie`)."""
+    from leafnbv.sim.vehicles import crazyflie as make
 
-
-PRESETS = {"crazyflie": crazyflie}
+    return make()
 
 
 def preset(name: str, **overrides) -> QuadParams:
-    """A named preset with fields overridden (from a scenario)."""
-    try:
-        base = PRESETS[name]()
-    except KeyError:
-        raise ValueError(f"unknown vehicle preset {name!r}: use one of {sorted(PRESETS)}") from None
-    return replace(base, **overrides)
+    """A named preset with fields overridden (:func:`leafnbv.sim.vehicles.preset`)."""
+    from leafnbv.sim.vehicles import preset as make
 
-
-@dataclass(frozen=True)
-class WindParams:
-    """Ornstein-Uhlenbeck gust force on the body (world frame)."""
-
-    sigma: float = 0.0
-    """Stationary standard deviation of each horizontal component, N (0 = no wind)."""
-    tau: float = 1.0
-    """Correlation time, s."""
+    return make(name, **overrides)
 
 
 _ALLOC: dict = {}
@@ -122,8 +133,11 @@ def allocation(p: QuadParams) -> tuple[np.ndarray, np.ndarray]:
 
 
 def rotor_lag(w: np.ndarray, w_cmd: np.ndarray, dt: float, p: QuadParams) -> np.ndarray:
-    """(4,) rotor speeds after one step of first-order lag towards ``w_cmd``, clipped to the limits."""
-    a = min(1.0, dt / p.motor_tau) if p.motor_tau > 0 else 1.0
+    """(4,) rotor speeds after one step of first-order lag towards ``w_cmd``, clipped to the limits.
+
+    Exact for a command held over the step: ``w + (1 - exp(-dt / tau)) (w_cmd - w)``.
+    """
+    a = 1.0 - float(np.exp(-dt / p.motor_tau)) if p.motor_tau > 0 else 1.0
     return np.clip(w + a * (np.clip(w_cmd, p.w_min, p.w_max) - w), p.w_min, p.w_max)
 
 
@@ -132,6 +146,16 @@ def rotor_wrench(w: np.ndarray, p: QuadParams) -> tuple[float, np.ndarray]:
     t = p.k_f * w**2
     wrench = allocation(p)[0] @ t  # [thrust, Mx, My, Mz]: sum of r_i x (0, 0, t_i) plus the reaction torques
     return float(wrench[0]), wrench[1:]
+
+
+def drag_body(w: np.ndarray, v_air_body: np.ndarray, p: QuadParams) -> np.ndarray:
+    """(3,) N, body frame: parasitic plus rotor drag at rotor speeds ``w`` (4,) rad/s and airspeed (3,) m/s, body."""
+    kd, kz = p.rotor_drag
+    cx, cy, cz = p.parasitic_drag
+    vx, vy, vz = (float(c) for c in v_air_body)
+    speed = float(np.sqrt(vx * vx + vy * vy + vz * vz))
+    ws = float(np.sum(w))
+    return np.array([-(speed * cx + ws * kd) * vx, -(speed * cy + ws * kd) * vy, -(speed * cz + ws * kz) * vz])
 
 
 @dataclass(frozen=True)
@@ -149,7 +173,10 @@ class BodyState:
 
 
 class QuadrotorBody:
-    """A quadrotor in a :class:`~sim.world.SimWorld`: pybullet body plus motor and wind state."""
+    """A quadrotor in a :class:`~sim.world.SimWorld`: pybullet body plus motor and wind state.
+
+    ``wind`` is the air's velocity (:class:`~leafnbv.sim.wind.WindParams`); ``rng`` seeds its gusts.
+    """
 
     def __init__(self, world, params: QuadParams, position, yaw: float = 0.0, wind: WindParams = WindParams(),
                  rng: np.random.Generator | None = None):
@@ -165,8 +192,9 @@ class QuadrotorBody:
         pb.setJointMotorControl2(self.uid, 0, pb.POSITION_CONTROL, targetPosition=0.0, force=0.05, physicsClientId=c)
         world.vehicle_uid = self.uid
         self.w = np.full(4, params.hover_speed)
-        self.gust = np.zeros(3)
-        self.rng = rng if rng is not None else np.random.default_rng(0)
+        self.air = Wind(wind, rng)
+        self.air_velocity = np.zeros(3)
+        """(3,) m/s world: the air velocity of the last step."""
         self.gimbal_target = 0.0
 
     def state(self) -> BodyState:
@@ -187,19 +215,16 @@ class QuadrotorBody:
         return float(self.world.pb.getJointState(self.uid, 0, physicsClientId=self.world.client)[0])
 
     def apply(self, w_cmd: np.ndarray, rot_body_to_world: np.ndarray, velocity: np.ndarray, dt: float) -> None:
-        """Advance the motors one step and apply rotor, drag and wind forces for the next physics step."""
+        """Advance the motors and the wind one step and apply rotor and drag forces for the next physics step."""
         pb, c = self.world.pb, self.world.client
         self.w = rotor_lag(self.w, np.asarray(w_cmd, float), dt, self.p)
         thrust, torque_b = rotor_wrench(self.w, self.p)
-        force = rot_body_to_world[:, 2] * thrust - self.p.body_drag * velocity
-        if self.wind.sigma > 0:
-            a = dt / self.wind.tau
-            self.gust = self.gust * (1 - a) + self.wind.sigma * np.sqrt(2 * a) * self.rng.normal(size=3) * [1, 1, 0]
-            force = force + self.gust
-        # LINK_FRAME with a zero offset applies the force at the centre of mass; the force is
-        # rotated into the body frame for that (saves reading the position every step)
-        pb.applyExternalForce(self.uid, -1, (rot_body_to_world.T @ force).tolist(), [0.0, 0.0, 0.0], pb.LINK_FRAME,
-                              physicsClientId=c)
+        self.air_velocity = self.air.step(dt) if not self.wind.calm else self.air_velocity
+        # body-frame force: thrust along z plus drag on the velocity relative to the air
+        force_b = drag_body(self.w, rot_body_to_world.T @ (np.asarray(velocity, float) - self.air_velocity), self.p)
+        force_b[2] += thrust
+        # LINK_FRAME with a zero offset applies the force at the centre of mass
+        pb.applyExternalForce(self.uid, -1, force_b.tolist(), [0.0, 0.0, 0.0], pb.LINK_FRAME, physicsClientId=c)
         pb.applyExternalTorque(self.uid, -1, (rot_body_to_world @ torque_b).tolist(), pb.WORLD_FRAME, physicsClientId=c)
 
     def camera_pose(self) -> np.ndarray:

@@ -46,40 +46,118 @@ class GridPlannerSection(FlownPlannerSettings):
 
 @dataclass(frozen=True)
 class CameraSection:
+    """The depth camera: a RealSense D405 by default (figures and sources in ``sim/camera.py``)."""
+
     width: Annotated[int, Range(ge=8, le=4096)] = 424
     height: Annotated[int, Range(ge=8, le=4096)] = 240
     hfov_deg: Annotated[float, Range(gt=0, lt=180, why="degrees, a pinhole camera")] = 87.0
     vfov_deg: Annotated[float, Range(gt=0, lt=180, why="degrees, a pinhole camera")] = 58.0
-    near: Annotated[float, positive("metres")] = 0.07
+    near: Annotated[float, Range(ge=0, le=10, why="metres; 0 = the D405's minimum depth at this width")] = 0.0
+    """Minimum valid depth, metres; 0 takes the D405's at this resolution (Intel's table: 40 mm at 424x240).
+    Nearer surfaces still occlude; their pixels read invalid."""
     far: Annotated[float, positive("metres", le=100)] = 0.50
     noise: bool = True
-    """Sensor noise in closed loop (axial z^2 error, dropout)."""
-    sigma_per_m2: Annotated[float, Range(ge=0, le=1)] = 0.004
+    """Sensor noise in closed loop (stereo depth error, dropout)."""
+    subpixel: Annotated[float, Range(ge=0, le=5, why="pixels of disparity error")] = 0.0
+    """Disparity error sigma_d, pixels; 0 = the D405's (Intel's +/-2 % at 50 cm: 0.486 px)."""
+    baseline: Annotated[float, positive("metres", le=1)] = 0.018
+    """Stereo baseline, metres (the D405's 18 mm)."""
+    sigma_per_m2: Annotated[float, Range(ge=0, le=1)] = 0.0
+    """If positive, the axial noise is this x z^2 metres instead of the stereo model z^2 sigma_d / (f b)."""
+    noise_correlation_px: Annotated[float, Range(ge=0, le=50, why="pixels")] = 0.0
+    """Spatial correlation of the noise, pixels (0 = independent per pixel)."""
+    flying_pixels: Annotated[float, Range(ge=0, le=1)] = 0.0
+    """Probability that a pixel at a depth edge returns a depth between its two surfaces."""
     match_tolerance: Annotated[float, positive("metres", le=0.05)] = 0.004
     """Observed points within this of a model point mark it observed (bookkeeping), metres."""
 
     def __post_init__(self):
-        if not self.near < self.far:
+        if self.near and not self.near < self.far:
             raise ValueError(f"near ({self.near}) must be below far ({self.far})")
+
+    def intrinsics(self):
+        """The camera's :class:`~leafnbv.sim.camera.Intrinsics`."""
+        from leafnbv.sim.camera import Intrinsics, d405_min_depth
+
+        near = self.near or d405_min_depth(self.width)
+        if not near < self.far:
+            raise ValueError(f"[camera] near ({near} m) must be below far ({self.far} m)")
+        return Intrinsics.from_fov(self.width, self.height, self.hfov_deg, self.vfov_deg, near, self.far)
+
+    def noise_model(self):
+        """The :class:`~leafnbv.sim.camera.NoiseModel` these keys describe (whether or not ``noise`` is on)."""
+        from leafnbv.sim.camera import NoiseModel
+
+        extra = {"subpixel": self.subpixel} if self.subpixel > 0 else {}
+        return NoiseModel(baseline=self.baseline, sigma_per_m2=self.sigma_per_m2,
+                          correlation_px=self.noise_correlation_px, flying_pixels=self.flying_pixels, **extra)
 
 
 @dataclass(frozen=True)
 class VehicleSection:
-    preset: str = "crazyflie"
+    """The vehicle: a preset (figures and sources in ``sim/vehicles.py``) and its travel limits."""
+
+    preset: str = "hummingbird"
+    """"hummingbird" (an AscTec Hummingbird-class quadrotor that can lift the D405; the default)
+    or "crazyflie" (a Crazyflie 2.x: it cannot, its payload is ~15 g)."""
     max_speed: Annotated[float, positive("m/s")] = 0.5
     max_accel: Annotated[float, positive("m/s^2")] = 1.0
     max_jerk: Annotated[float, positive("m/s^3")] = 4.0
-    wind_sigma: Annotated[float, Range(ge=0)] = 0.0
-    """Gust force standard deviation, N (0 = calm)."""
+    motor_tau: Annotated[float, Range(ge=0, le=1, why="seconds; 0 = the preset's sourced figure")] = 0.0
+    """Motor time constant, s (0 = the preset's; the controller is still designed for the preset's)."""
+
+    def params(self):
+        """The preset's :class:`~leafnbv.sim.quadrotor.QuadParams` with these limits (not yet checked)."""
+        from leafnbv.sim.vehicles import preset
+
+        extra = {"motor_tau": self.motor_tau} if self.motor_tau > 0 else {}
+        return preset(self.preset, max_speed=self.max_speed, max_accel=self.max_accel, max_jerk=self.max_jerk, **extra)
+
+
+@dataclass(frozen=True)
+class FlightSection:
+    """How legs are flown and judged, and the air they are flown in."""
+
+    max_tracking_error: Annotated[float, Range(ge=0, le=1, why="metres; 0 = off")] = 0.05
+    """A leg whose tracking error exceeds this ends the flight as TRACKING_ERROR, metres (0 = off)."""
+    wind_mean: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Mean air velocity, m/s, world ENU."""
+    gust_sigma: Annotated[float, Range(ge=0, le=10, why="m/s")] = 0.0
+    """Standard deviation of each gust component, m/s (Dryden-type, seeded)."""
+    gust_length: Annotated[float, positive("metres", le=1000)] = 1.0
+    """Turbulence length scale, metres (near the ground, about the height)."""
+
+    def wind(self):
+        """The :class:`~leafnbv.sim.wind.WindParams` these keys describe."""
+        from leafnbv.sim.wind import WindParams
+
+        return WindParams(tuple(float(v) for v in self.wind_mean), (self.gust_sigma,) * 3, self.gust_length)
+
+    def fly_params(self):
+        """The :class:`~leafnbv.flight.fly.FlyParams` of this section."""
+        from leafnbv.flight.fly import FlyParams
+
+        return FlyParams(max_tracking_error=self.max_tracking_error or None)
+
+
+VIEW_MARGIN = 0.01
+"""Metres added to the vehicle's body radius when clearances come from the vehicle."""
 
 
 @dataclass(frozen=True)
 class RoutingSection:
-    clearance: Annotated[float, Range(ge=0, le=1)] = 0.08
-    """Metres between the vehicle centre and any plant point while travelling
-    (the Crazyflie-class collision box is 0.11 m square: 0.078 m half-diagonal)."""
-    view_clearance: Annotated[float, Range(ge=0, le=1)] = 0.08
-    """Candidate views whose body position is closer than this to the plant are not flown to."""
+    clearance: Annotated[float, Range(ge=0, le=1)] = 0.0
+    """Metres between the vehicle centre and any plant point while travelling; 0 = from the vehicle:
+    its body radius (the collision box's horizontal half-diagonal) + 0.01 m."""
+    view_clearance: Annotated[float, Range(ge=0, le=1)] = 0.0
+    """Candidate views whose body position (centre) is closer than this to the plant are not flown to;
+    0 = from the vehicle: views where its collision box, level at the view's heading, comes within
+    0.01 m of the plant."""
+
+    def resolved(self, vehicle) -> tuple[float, float]:
+        """(clearance, view_clearance), metres, for a vehicle (:class:`~leafnbv.sim.quadrotor.QuadParams`)."""
+        own = vehicle.body_radius + VIEW_MARGIN
+        return self.clearance or own, self.view_clearance or own
 
 
 @dataclass(frozen=True)
@@ -88,6 +166,19 @@ class OutputSection:
     figure: bool = True
     meshes: bool = True
     """Per-leaf meshes of the reconstruction."""
+
+
+def check_vehicle(v: VehicleSection) -> None:
+    """The preset exists and its limits are ones it can fly (the error names the ``[vehicle]`` key)."""
+    from leafnbv.flight.limits import VehicleLimitError, check_limits
+    from leafnbv.sim.vehicles import PRESETS
+
+    if v.preset not in PRESETS:
+        raise ValueError(f"[vehicle] preset: unknown vehicle {v.preset!r} (use {', '.join(sorted(PRESETS))})")
+    try:
+        check_limits(v.params())
+    except VehicleLimitError as exc:
+        raise ValueError(f"[vehicle] {exc}") from None
 
 
 @dataclass(frozen=True)
@@ -100,15 +191,13 @@ class MissionScenario:
     visibility: VisibilitySection = field(default_factory=VisibilitySection)
     camera: CameraSection = field(default_factory=CameraSection)
     vehicle: VehicleSection = field(default_factory=VehicleSection)
+    flight: FlightSection = field(default_factory=FlightSection)
     routing: RoutingSection = field(default_factory=RoutingSection)
     metrics: MetricsSection = field(default_factory=MetricsSection)
     output: OutputSection = field(default_factory=OutputSection)
 
     def __post_init__(self):
-        from leafnbv.sim.quadrotor import PRESETS
-
-        if self.vehicle.preset not in PRESETS:
-            raise ValueError(f"[vehicle] preset: unknown vehicle {self.vehicle.preset!r} (use {', '.join(sorted(PRESETS))})")
+        check_vehicle(self.vehicle)
 
 
 @dataclass(frozen=True)
@@ -122,10 +211,14 @@ class ClosedLoopGrid:
     visibility: VisibilitySection = field(default_factory=VisibilitySection)
     camera: CameraSection = field(default_factory=CameraSection)
     vehicle: VehicleSection = field(default_factory=VehicleSection)
+    flight: FlightSection = field(default_factory=FlightSection)
     routing: RoutingSection = field(default_factory=RoutingSection)
     metrics: MetricsSection = field(default_factory=MetricsSection)
     output: OutputSection = field(default_factory=OutputSection)
     run: RunSection = field(default_factory=RunSection)
+
+    def __post_init__(self):
+        check_vehicle(self.vehicle)
 
     def plant_sections(self) -> list[tuple[str, PlantSection]]:
         """``(name, [plant] section)`` of every plant of the grid, in order."""

@@ -37,8 +37,8 @@ def free_udp_port() -> int:
 
 
 def _start_vehicle(s: MissionScenario, cloud, points, port: int, home: Home, faults: Faults, seed: int):
-    from leafnbv.sim.camera import NoiseModel, render
-    from leafnbv.sim.quadrotor import QuadrotorBody, preset
+    from leafnbv.sim.camera import render
+    from leafnbv.sim.quadrotor import QuadrotorBody
     from leafnbv.sim.world import SimWorld
     from leafnbv.flight.mavlink.vehicle import SimVehicle
     from leafnbv.scenarios.mission.loop import intrinsics_of
@@ -47,13 +47,12 @@ def _start_vehicle(s: MissionScenario, cloud, points, port: int, home: Home, fau
     box = {}
 
     def run():
-        vehicle_params = preset(s.vehicle.preset, max_speed=s.vehicle.max_speed, max_accel=s.vehicle.max_accel,
-                                max_jerk=s.vehicle.max_jerk)
+        vehicle_params = s.vehicle.params()
         conn = open_connection(f"udpout:127.0.0.1:{port}", 1, 1)
         box["faults"] = add_faults(conn, faults, np.random.default_rng([seed, 2])) if faults.any else {}
         k = intrinsics_of(s)
         rng = np.random.default_rng(seed)
-        noise = NoiseModel(sigma_per_m2=s.camera.sigma_per_m2) if s.camera.noise else None
+        noise = s.camera.noise_model() if s.camera.noise else None
         with SimWorld() as world:
             world.load_plant(cloud.crop_classes(PLANT_CLASSES + (TABLE,)))
             start = points[0]

@@ -15,9 +15,9 @@ from leafnbv.flight.route_plan import RoutePlan, limits_of, plan_route
 from leafnbv.flight.routing import Obstacle, RoutingParams, routed_distances
 from leafnbv.flight.trajectory import Limits, Waypoint, camera_waypoint
 from leafnbv.planner.views import CandidateSet, quarter_cylinder
-from leafnbv.scenarios.config.mission import MissionScenario
+from leafnbv.scenarios.config.mission import VIEW_MARGIN, MissionScenario
 from leafnbv.sim.plant.cloud import PLANT_CLASSES, PlantCloud
-from leafnbv.sim.quadrotor import QuadParams, preset
+from leafnbv.sim.quadrotor import QuadParams
 
 
 @dataclass(frozen=True, eq=False)
@@ -32,6 +32,10 @@ class MissionGeometry:
         routing: routing parameters.
         waypoints: the body waypoint that puts the camera at each candidate, in candidate order.
         routed: (M, M) float64 metres of collision-safe route between the candidates' body positions.
+        view_clearance: metres; candidates whose ``body_clear`` is below this are not flown to.
+        body_clear: (M,) float64 metres between each candidate's body and the plant: the gap from
+            its collision box (level, at the waypoint's heading) when the clearances come from the
+            vehicle, else the distance from its centre.
     """
 
     model: PlantCloud
@@ -41,6 +45,8 @@ class MissionGeometry:
     routing: RoutingParams
     waypoints: tuple[Waypoint, ...]
     routed: np.ndarray
+    view_clearance: float = 0.0
+    body_clear: np.ndarray | None = None
 
     @property
     def limits(self) -> Limits:
@@ -48,7 +54,8 @@ class MissionGeometry:
 
     def route(self, sequence) -> RoutePlan:
         """Collision-safe Ruckig legs visiting the candidates ``sequence`` (indices) in order."""
-        return plan_route([self.waypoints[i] for i in sequence], self.obstacle, self.limits, self.routing)
+        return plan_route([self.waypoints[i] for i in sequence], self.obstacle, self.limits, self.routing,
+                          self.vehicle.collision_half_extent)
 
     def chord(self, a: int, b: int) -> float:
         """Straight-line distance between two candidates' camera positions, metres (the paper's cost)."""
@@ -60,10 +67,26 @@ def mission_geometry(s: MissionScenario, cloud: PlantCloud) -> MissionGeometry:
     model = cloud.crop_classes(PLANT_CLASSES)
     model = model.voxel_downsample(s.plant.voxel) if s.plant.voxel else model
     cands = quarter_cylinder(*model.bounds(), s.views)
-    vehicle = preset(s.vehicle.preset, max_speed=s.vehicle.max_speed, max_accel=s.vehicle.max_accel,
-                     max_jerk=s.vehicle.max_jerk)
+    vehicle = s.vehicle.params()
     obstacle = Obstacle.from_points(model.points, cands.centre[:2])
-    rparams = RoutingParams(clearance=s.routing.clearance)
+    clearance, view_clearance = s.routing.resolved(vehicle)  # 0 in the scenario: from the vehicle's size
+    rparams = RoutingParams(clearance=clearance)
     wps = tuple(camera_waypoint(v.position, v.forward, vehicle.camera_offset) for v in cands.views)
-    routed = routed_distances(np.array([w.position for w in wps]), obstacle, rparams)
-    return MissionGeometry(model, cands, vehicle, obstacle, rparams, wps, routed)
+    centres = np.array([w.position for w in wps])
+    if s.routing.view_clearance:
+        body_clear = obstacle.tree.query(centres, k=1)[0]
+    else:
+        body_clear = np.array([box_gap(model.points, w, vehicle.collision_half_extent) for w in wps])
+        view_clearance = VIEW_MARGIN
+    routed = routed_distances(centres, obstacle, rparams)
+    return MissionGeometry(model, cands, vehicle, obstacle, rparams, wps, routed, view_clearance, body_clear)
+
+
+def box_gap(points: np.ndarray, at: Waypoint, half_extent) -> float:
+    """Metres between ``points`` (N, 3) world and a level box of ``half_extent`` (body frame) at a waypoint
+    (0 if a point is inside)."""
+    p = np.asarray(points, float) - at.position
+    c, s_ = np.cos(at.yaw), np.sin(at.yaw)
+    local = np.abs(np.stack([c * p[:, 0] + s_ * p[:, 1], -s_ * p[:, 0] + c * p[:, 1], p[:, 2]], 1))
+    out = np.maximum(local - np.asarray(half_extent, float), 0.0)
+    return float(np.sqrt((out**2).sum(1)).min()) if len(p) else float("inf")

@@ -35,7 +35,7 @@ from leafnbv.scenarios.mission.geometry import MissionGeometry, mission_geometry
 from leafnbv.scenarios.mission.record import MissionRecord, MissionStatus, Step
 from leafnbv.sim.camera import Intrinsics, NoiseModel, render
 from leafnbv.sim.plant.cloud import LEAF, PLANT_CLASSES, TABLE, PlantCloud
-from leafnbv.sim.quadrotor import QuadrotorBody, WindParams
+from leafnbv.sim.quadrotor import QuadrotorBody
 from leafnbv.sim.renderer import WorldRenderer
 from leafnbv.sim.world import SimWorld
 
@@ -47,8 +47,7 @@ LANDING_HEIGHT = 0.05
 
 
 def intrinsics_of(s: MissionScenario) -> Intrinsics:
-    c = s.camera
-    return Intrinsics.from_fov(c.width, c.height, c.hfov_deg, c.vfov_deg, c.near, c.far)
+    return s.camera.intrinsics()
 
 
 def observe(frame, tree: cKDTree, tolerance: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -177,12 +176,12 @@ def run_mission(s: MissionScenario, cloud: PlantCloud, on_step=None, progress: b
     model, cands = geo.model, geo.cands
     rec = MissionRecord(s, cloud.name, model, cands, budgets(cands.radius)[s.planner.budget])
     # the paper's cylinder puts some views where a real vehicle's body would be inside the foliage
-    body_clear = geo.obstacle.tree.query(np.array([w.position for w in geo.waypoints]), k=1)[0]
-    rec.unsafe_views = tuple(int(i) for i in np.flatnonzero(body_clear < s.routing.view_clearance))
+    body_clear = geo.body_clear
+    rec.unsafe_views = tuple(int(i) for i in np.flatnonzero(body_clear < geo.view_clearance))
     if cands.start in rec.unsafe_views:
         rec.status = MissionStatus.UNSAFE_START
         rec.detail = (f"the start view s1 = {cands.start} puts the body {body_clear[cands.start]:.3f} m from the plant "
-                      f"(routing.view_clearance = {s.routing.view_clearance} m)")
+                      f"(routing.view_clearance = {geo.view_clearance:.3f} m)")
         rec.timings.setup = time.perf_counter() - t0
         return rec
     k = intrinsics_of(s)
@@ -199,11 +198,11 @@ def run_mission(s: MissionScenario, cloud: PlantCloud, on_step=None, progress: b
         problem = PlanningProblem(model.points, model.leaf_index, cands, predicted, rec.budget, dist=cost)
         policy = make_policy(s.planner.method, s.planner.window, s.planner.scoring)
         start = geo.waypoints[cands.start]
-        body = QuadrotorBody(world, geo.vehicle, start.position, start.yaw, wind=WindParams(sigma=s.vehicle.wind_sigma),
+        body = QuadrotorBody(world, geo.vehicle, start.position, start.yaw, wind=s.flight.wind(),
                              rng=np.random.default_rng([s.seed, 1]))
         body.set_gimbal(start.pitch)
-        m = Mission(s, geo, rec, world, body, GeometricController(geo.vehicle), FlyParams(), k,
-                    NoiseModel(sigma_per_m2=s.camera.sigma_per_m2) if s.camera.noise else None,
+        m = Mission(s, geo, rec, world, body, GeometricController(geo.vehicle, dt=world.params.timestep),
+                    s.flight.fly_params(), k, s.camera.noise_model() if s.camera.noise else None,
                     np.random.default_rng(s.seed), cKDTree(model.points), problem.initial_state())
         rec.timings.setup = time.perf_counter() - t0
         # settle at s1 and capture there

@@ -27,6 +27,7 @@ class MissionStatus(str, Enum):
     COLLISION = "COLLISION"
     DIVERGED = "DIVERGED"
     TIMEOUT = "TIMEOUT"
+    TRACKING_ERROR = "TRACKING_ERROR"
 
     def __str__(self) -> str:
         return self.value
