@@ -104,3 +104,61 @@ def test_world_always_disconnects():
             cid = w.client
             raise RuntimeError("boom")
     assert not pb.isConnected(physicsClientId=cid)
+
+
+def test_d405_noise_matches_intels_accuracy_at_50_cm_and_follows_the_focal_length():
+    from leafnbv.sim.camera import D405_BASELINE, d405_subpixel
+
+    full, demo = Intrinsics.d405(1280, 720), Intrinsics.d405(424, 240)
+    model = NoiseModel()
+    assert model.sigma(0.50, full) == pytest.approx(0.02 * 0.50)  # Intel: +/-2 % at 50 cm (full resolution)
+    assert model.baseline == D405_BASELINE == 0.018
+    assert model.sigma(0.07, full) < 0.5e-3  # and sub-millimetre at 7 cm (Intel)
+    assert model.sigma(0.3, demo) / model.sigma(0.3, full) == pytest.approx(full.fx / demo.fx)  # f follows resolution
+    assert d405_subpixel() == pytest.approx(0.486, abs=1e-3)
+    # measured on a rendered plane: the spread of depth is z^2 sigma_d / (f b)
+    with SimWorld() as w:
+        w.add_ground(0.0)
+        clean = render(w, pose([0, 0, 0.30]), demo)
+        noisy = render(w, pose([0, 0, 0.30]), demo, NoiseModel(dropout=0.0), np.random.default_rng(1))
+    err = (noisy.depth - clean.depth)[noisy.valid & clean.valid]
+    assert err.std() == pytest.approx(model.sigma(0.30, demo), rel=0.05)
+
+
+def test_a_leaf_in_front_of_the_lens_occludes_instead_of_vanishing(tmp_path):
+    from leafnbv.sim.camera import d405_min_depth
+
+    assert d405_min_depth(424) == 0.040 and d405_min_depth(1280) == 0.100  # Intel's table
+    with SimWorld() as w:
+        w.add_ground(0.0)
+        pb = w.pb
+        col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[0.01, 0.01, 0.0005], physicsClientId=w.client)
+        vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=[0.01, 0.01, 0.0005], physicsClientId=w.client)
+        leaf = pb.createMultiBody(0, col, vis, basePosition=[0, 0, 0.27], physicsClientId=w.client)
+        f = render(w, pose([0, 0, 0.30]))  # the plate is 3 cm from the lens, inside the 40 mm minimum depth
+    hit = f.body == leaf
+    assert hit.sum() > 0.1 * hit.size  # it fills the middle of the view
+    assert not f.valid[hit].any() and np.isnan(f.depth[hit]).all()  # no depth there, as on the sensor
+    assert f.valid[~hit].mean() > 0.9 and np.nanmax(np.abs(f.depth - 0.30)) < 1e-3  # the ground around it
+
+
+def test_correlated_noise_and_flying_pixels():
+    k = Intrinsics.d405()
+    with SimWorld() as w:
+        w.add_ground(0.0)
+        pb = w.pb
+        col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[0.5, 0.5, 0.05], physicsClientId=w.client)
+        pb.createMultiBody(0, col, col, basePosition=[0.5, 0, 0.05], physicsClientId=w.client)  # a step edge at x = 0
+        clean = render(w, pose([0, 0, 0.35]), k)
+        corr = render(w, pose([0, 0, 0.35]), k, NoiseModel(correlation_px=3.0, dropout=0.0), np.random.default_rng(2))
+        flying = render(w, pose([0, 0, 0.35]), k, NoiseModel(sigma_per_m2=1e-6, flying_pixels=1.0, dropout=0.0),
+                        np.random.default_rng(2))
+    d = np.where(corr.valid & clean.valid, corr.depth - clean.depth, np.nan)
+    a, b = d[:, :-1].ravel(), d[:, 1:].ravel()
+    ok = ~np.isnan(a) & ~np.isnan(b)
+    assert np.corrcoef(a[ok], b[ok])[0, 1] > 0.8  # neighbours share their error
+    z = clean.depth[clean.valid]
+    assert np.nanstd(d) == pytest.approx(np.sqrt(np.mean(NoiseModel().sigma(z, k) ** 2)), rel=0.3)
+    # at the 5 cm step, pixels take depths between the two surfaces
+    between = flying.valid & (flying.depth > 0.26) & (flying.depth < 0.34)
+    assert 20 < between.sum() < 0.1 * between.size
