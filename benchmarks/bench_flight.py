@@ -1,4 +1,4 @@
-"""Flight timings: real-time factor of physics + controller, Ruckig ms per leg, routing ms per leg.
+"""Flight timings: real-time factor of physics + controller, Ruckig ms per leg, routing ms per leg, smooth-route planning.
 
 Run: ``.venv/bin/python benchmarks/bench_flight.py``.  Prints figures, asserts nothing.
 Target (issue 5): at least 20x real time on this machine.
@@ -18,12 +18,13 @@ from leafnbv.planner.views import quarter_cylinder
 from leafnbv.scenarios.cli.plant_jobs import BUNDLED_PLANT
 from leafnbv.sim.plant.cloud import PLANT_CLASSES, TABLE
 from leafnbv.sim.plant.io import read_plant
-from leafnbv.sim.quadrotor import QuadrotorBody, crazyflie
+from leafnbv.sim.quadrotor import QuadrotorBody
+from leafnbv.sim.vehicles import hummingbird
 from leafnbv.sim.world import SimWorld
 
 
 def main() -> None:
-    p = crazyflie()
+    p = hummingbird()
     cloud = read_plant(BUNDLED_PLANT)
     model = cloud.crop_classes(PLANT_CLASSES)
     cands = quarter_cylinder(*model.bounds())
@@ -55,6 +56,16 @@ def main() -> None:
     dt = time.perf_counter() - t
     print(f"routing: {1e3 * dt / len(idx):.2f} ms per leg over all {len(idx)} view pairs of the bundled plant "
           f"({n_routed} needed an arc)")
+    from leafnbv.scenarios.config.mission import MissionScenario
+    from leafnbv.scenarios.mission.geometry import mission_geometry
+
+    geo = mission_geometry(MissionScenario(), cloud)
+    pairs = [(0, 23), (23, 2), (2, 21), (3, 19)]
+    t = time.perf_counter()
+    plans = [geo.route(list(pq)) for pq in pairs]
+    dt = time.perf_counter() - t
+    print(f"smooth routed legs ({p.name}): {1e3 * dt / len(pairs):.0f} ms per routed move "
+          f"({sum(len(pl.legs) for pl in plans)} legs over {len(pairs)} moves)")
 
 
 if __name__ == "__main__":

@@ -132,8 +132,7 @@ class TimedPath:
         of the exact state every ``TABLE_DT`` s, linearly interpolated (the physics loop reads it every step)."""
         if self._grid is None:
             ts = np.append(np.arange(0.0, self.duration, TABLE_DT), self.duration)
-            rows = np.array([np.concatenate(self.exact(t)) for t in ts])
-            self._grid = (ts, rows)
+            self._grid = (ts, np.hstack(self.exact_many(ts)))
         ts, rows = self._grid
         t = min(max(t, 0.0), self.duration)
         i = min(max(int(np.searchsorted(ts, t)) - 1, 0), len(ts) - 2)
@@ -150,10 +149,21 @@ class TimedPath:
         p, tan, pss = self.path.geometry(s)
         return p, tan * sd, pss * sd * sd + tan * sdd
 
+    def exact_many(self, ts: np.ndarray):
+        """(K, 3) positions, velocities, accelerations at the times ``ts`` (K,) s, vectorised over the path."""
+        ts = np.clip(np.asarray(ts, float), 0.0, self.duration)
+        idx = np.minimum(np.searchsorted(self.starts, ts, side="right") - 1, len(self.profiles) - 1)
+        sv = np.empty((len(ts), 3))
+        for k, (t, i) in enumerate(zip(ts, idx)):
+            prof = self.profiles[i]
+            sv[k] = [x[0] for x in prof.at_time(min(t - self.starts[i], prof.duration))]
+        p, tan, pss = self.path.geometry(sv[:, 0])
+        sd, sdd = sv[:, 1:2], sv[:, 2:3]
+        return p, tan * sd, pss * sd * sd + tan * sdd
+
     def sample(self, dt: float):
         ts = np.append(np.arange(0.0, self.duration, dt), self.duration)
-        rows = [self.exact(t) for t in ts]
-        return ts, np.array([r[0] for r in rows]), np.array([r[1] for r in rows]), np.array([r[2] for r in rows])
+        return (ts, *self.exact_many(ts))
 
     def peaks(self, dt: float = 0.004) -> tuple[float, float, float]:
         """Peak norms of velocity, acceleration and jerk (finite differences of acceleration)."""

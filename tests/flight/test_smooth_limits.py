@@ -102,3 +102,23 @@ def test_the_urdf_collision_box_and_gimbal_match_the_figures(make):
     # the box spans the rotor discs (arm / sqrt 2 + rotor radius), and body_radius is its half-diagonal
     assert p.collision_half_extent[0] == pytest.approx(p.arm / np.sqrt(2) + p.rotor_radius)
     assert p.body_radius == pytest.approx(np.hypot(*p.collision_half_extent[:2]))
+
+
+def test_our_body_flies_like_rotorpys_with_the_same_figures():
+    """RotorPy 3.0's Multirotor (the reference simulator) and our pybullet body, same figures and controller."""
+    pytest.importorskip("rotorpy")
+    import importlib.util
+    import sys
+
+    spec = importlib.util.spec_from_file_location("fidelity", ASSETS_DIR.parent / "benchmarks" / "fidelity.py")
+    if spec is None or not (ASSETS_DIR.parent / "benchmarks" / "fidelity.py").exists():
+        pytest.skip("benchmarks/ is not installed with the package")
+    fid = importlib.util.module_from_spec(spec)
+    sys.modules["fidelity"] = fid
+    spec.loader.exec_module(fid)
+    fid.HOLD = 1.0
+    leg = plan_chain([Waypoint(fid.START), Waypoint(fid.START + [0.2, 0, 0])], limits_of(HB))[0]
+    ours = np.array([r[1] for r in fid.fly_ours(HB, HB, "leg", leg)])
+    theirs = np.array([r[1] for r in fid.fly_rotorpy(HB, HB, "leg", leg, True)])
+    assert len(ours) == len(theirs)
+    assert np.abs(ours - theirs).max() < 1e-3  # within a millimetre over the whole leg and hover
