@@ -198,6 +198,10 @@ def depth_table() -> list[str]:
     return rows
 
 
+READING = ['Reading:', '', "- **The physics agrees with RotorPy's.** Our pybullet body and RotorPy's `Multirotor`, given the same figures and flown by the same controller, give the same step response and leg tracking to within a fraction of a millimetre of error (rows 1 and 2 of each vehicle; `tests/flight` holds the two within 1 mm over a leg).", "- **The controller is robust to the motor lag it depends on.** With the sourced time constants (0.072 s for the Crazyflie, where the old hand-tuned gains diverged from 0.06 s), every leg ends OK from half to twice the figure, with the same tracking error. It tracks legs 3x tighter than RotorPy's SE3 controller (feed-forward plus integral action and a lead on the motor lag), at the price of a step overshoot of 11-19 % where RotorPy's overshoots 0-2 %.", "- **The flown body exceeds the trajectory's acceleration limit by about 40 % and its jerk limit by 70-90 %** (RotorPy's controller: 16-42 % and 28-36 %): the reference keeps the limits, the feedback that corrects the tracking error adds to them. The limits checked in `flight/limits.py` leave that margin (the Hummingbird can fly 6.9 m/s^2, the legs ask 1).", "- **Depth noise** follows the stereo law exactly (measured = model within 1 %); at the demo's 424x240 it is 3x Intel's full-resolution figure, since f is 3x shorter: 1.2 mm at 10 cm, 4.8 mm at 20 cm."]
+"""Reading of the tables as generated on 2 cores (re-read it when the numbers move)."""
+
+
 def section() -> str:
     import rotorpy
 
@@ -228,6 +232,8 @@ def section() -> str:
         "seen head-on.",
         "",
         *depth,
+        "",
+        *READING,
         "<!-- END fidelity -->",
     ]
     return "\n".join(lines) + "\n"
