@@ -22,9 +22,9 @@ from leafnbv.flight.route_plan import RoutePlan, limits_of, plan_route
 from leafnbv.flight.routing import Obstacle, RoutingParams, routed_distances
 from leafnbv.flight.trajectory import Limits, Waypoint, camera_waypoint
 from leafnbv.planner.views import CandidateSet, quarter_cylinder
-from leafnbv.scenarios.config.mission import MissionScenario
+from leafnbv.scenarios.config.mission import VIEW_MARGIN, MissionScenario
 from leafnbv.sim.plant.cloud import BACKGROUND, PLANT_CLASSES, SCENE_CLASSES, PlantCloud
-from leafnbv.sim.quadrotor import QuadParams, preset
+from leafnbv.sim.quadrotor import QuadParams
 
 
 @dataclass(frozen=True, eq=False)
@@ -39,6 +39,10 @@ class MissionGeometry:
         routing: routing parameters.
         waypoints: the body waypoint that puts the camera at each candidate, in candidate order.
         routed: (M, M) float64 metres of collision-safe route between the candidates' body positions.
+        view_clearance: metres; candidates whose ``body_clear`` is below this are not flown to.
+        body_clear: (M,) float64 metres between each candidate's body and the plant: the gap from
+            its collision box (level, at the waypoint's heading) when the clearances come from the
+            vehicle, else the distance from its centre.
     """
 
     model: PlantCloud
@@ -56,6 +60,10 @@ class MissionGeometry:
     """Candidates where the vehicle's body would be closer to the plant or scene than ``view_clearance``."""
     s1_note: str = ""
     """Why s1 is not the paper's (its view was unsafe), if it is not."""
+    view_clearance: float = 0.0
+    """Metres the body must keep from the plant and scene at a view."""
+    body_clear: np.ndarray | None = None
+    """(M,) metres between the body at each candidate and the plant or scene."""
 
     @property
     def limits(self) -> Limits:
@@ -69,20 +77,23 @@ class MissionGeometry:
     def takeoff(self) -> RoutePlan:
         """From the pad straight up to s1's height, then a safe route to s1."""
         s1 = self.waypoints[self.cands.start]
-        climb = plan_route([self.pad, self.pad_top()], self.obstacle, self.limits, self.routing)
-        over = plan_route([self.pad_top(), s1], self.obstacle, self.limits, self.routing)
+        climb = self._plan([self.pad, self.pad_top()])
+        over = self._plan([self.pad_top(), s1])
         return RoutePlan((self.pad, s1), climb.legs + over.legs, (len(climb.legs) + len(over.legs) - 1,))
 
     def landing(self) -> RoutePlan:
         """From s1 along a safe route to above the pad, then straight down to touchdown."""
         s1 = self.waypoints[self.cands.start]
-        over = plan_route([s1, self.pad_top()], self.obstacle, self.limits, self.routing)
-        down = plan_route([self.pad_top(), self.pad], self.obstacle, self.limits, self.routing)
+        over = self._plan([s1, self.pad_top()])
+        down = self._plan([self.pad_top(), self.pad])
         return RoutePlan((s1, self.pad), over.legs + down.legs, (len(over.legs) + len(down.legs) - 1,))
 
+    def _plan(self, stops) -> RoutePlan:
+        return plan_route(list(stops), self.obstacle, self.limits, self.routing, self.vehicle.collision_half_extent)
+
     def route(self, sequence) -> RoutePlan:
-        """Collision-safe Ruckig legs visiting the candidates ``sequence`` (indices) in order."""
-        return plan_route([self.waypoints[i] for i in sequence], self.obstacle, self.limits, self.routing)
+        """Collision-safe jerk-limited legs visiting the candidates ``sequence`` (indices) in order."""
+        return self._plan([self.waypoints[i] for i in sequence])
 
     def chord(self, a: int, b: int) -> float:
         """Straight-line distance between two candidates' camera positions, metres (the paper's cost)."""
@@ -96,9 +107,12 @@ def scene_points(cloud: PlantCloud, s: MissionScenario) -> np.ndarray:
 
 
 def touchdown_height(vehicle: QuadParams) -> float:
-    """Metres of the body centre above the pad when landed: the collision box's half height and 5 mm."""
-    half = getattr(vehicle, "collision_half_extents", (0.055, 0.055, 0.01))[2]
-    return float(half) + 0.005
+    """Metres of the body centre above the pad when landed, gimbal level: 5 mm below the lowest of the body's
+    collision box and the camera case hanging from its mount (the D405's 42 mm case)."""
+    from leafnbv.sim.vehicles import D405_SIDE
+
+    camera_bottom = -float(vehicle.camera_offset[2]) + 0.5 * D405_SIDE
+    return max(float(vehicle.collision_half_extent[2]), camera_bottom) + 0.005
 
 
 def mission_geometry(s: MissionScenario, cloud: PlantCloud) -> MissionGeometry:
@@ -107,26 +121,33 @@ def mission_geometry(s: MissionScenario, cloud: PlantCloud) -> MissionGeometry:
     model = model.voxel_downsample(s.plant.voxel) if s.plant.voxel else model
     ground = cloud.ground_z()
     cands = quarter_cylinder(*model.bounds(), s.views, ground_z=ground)
-    vehicle = preset(s.vehicle.preset, max_speed=s.vehicle.max_speed, max_accel=s.vehicle.max_accel,
-                     max_jerk=s.vehicle.max_jerk)
+    vehicle = s.vehicle.params()
     scene = scene_points(cloud, s)
-    obstacle = Obstacle.from_points(np.vstack([model.points, scene]) if len(scene) else model.points, cands.centre[:2])
-    rparams = RoutingParams(clearance=s.routing.clearance)
+    solid = np.vstack([model.points, scene]) if len(scene) else model.points  # what the body must not touch
+    obstacle = Obstacle.from_points(solid, cands.centre[:2])
+    clearance, view_clearance = s.routing.resolved(vehicle)  # 0 in the scenario: from the vehicle's size
+    rparams = RoutingParams(clearance=clearance)
     wps = tuple(camera_waypoint(v.position, v.forward, vehicle.camera_offset) for v in cands.views)
-    routed = routed_distances(np.array([w.position for w in wps]), obstacle, rparams)
-    cands, unsafe, note = _safe_start(cands, wps, obstacle, s.routing.view_clearance)
+    centres = np.array([w.position for w in wps])
+    if s.routing.view_clearance:
+        body_clear = obstacle.tree.query(centres, k=1)[0]
+    else:
+        body_clear = np.array([box_gap(solid, w, vehicle.collision_half_extent) for w in wps])
+        view_clearance = VIEW_MARGIN
+    routed = routed_distances(centres, obstacle, rparams)
+    cands, unsafe, note = _safe_start(cands, body_clear, view_clearance)
     s1 = cands.views[cands.start]
     az = s1.azimuth + np.radians(s.pad.azimuth_offset_deg)
-    r = cands.radius + s.pad.outside
+    r = cands.radius + vehicle.body_radius + s.pad.outside  # the whole body clear of the cylinder's views
     pad_xy = cands.centre[:2] + r * np.array([np.cos(az), np.sin(az)])
     pad = Waypoint(np.array([pad_xy[0], pad_xy[1], ground + touchdown_height(vehicle)]), wps[cands.start].yaw, 0.0)
-    return MissionGeometry(model, cands, vehicle, obstacle, rparams, wps, routed, ground, pad, unsafe, note)
+    return MissionGeometry(model, cands, vehicle, obstacle, rparams, wps, routed, ground, pad, unsafe, note,
+                           view_clearance, body_clear)
 
 
-def _safe_start(cands: CandidateSet, wps, obstacle: Obstacle, clearance: float):
+def _safe_start(cands: CandidateSet, body_clear: np.ndarray, clearance: float):
     """``(cands, unsafe, note)``: the views a body cannot reach, and s1 moved up its column to the lowest
     reachable row when the paper's s1 is not reachable (a plant in a pot puts the lowest row by the rim)."""
-    body_clear = obstacle.tree.query(np.array([w.position for w in wps]), k=1)[0]
     unsafe = tuple(int(i) for i in np.flatnonzero(body_clear < clearance))
     s1 = cands.views[cands.start]
     if cands.start not in unsafe:
@@ -135,7 +156,17 @@ def _safe_start(cands: CandidateSet, wps, obstacle: Obstacle, clearance: float):
     for v in column:
         if v.index not in unsafe:
             note = (f"the paper's s1 (view {s1.index}, row {s1.row}) puts the body {body_clear[s1.index]:.3f} m from "
-                    f"the plant or scene (routing.view_clearance = {clearance} m): s1 is view {v.index}, row {v.row}")
+                    f"the plant or scene (clearance {clearance} m): s1 is view {v.index}, row {v.row}")
             return dataclasses.replace(cands, start=v.index), unsafe, note
     return cands, unsafe, (f"no view of s1's column {s1.column} keeps the body {clearance} m from the plant or scene "
-                           f"(closest: {body_clear[[v.index for v in [s1, *column]]].max():.3f} m)")
+                           f"(best: {body_clear[[v.index for v in [s1, *column]]].max():.3f} m)")
+
+
+def box_gap(points: np.ndarray, at: Waypoint, half_extent) -> float:
+    """Metres between ``points`` (N, 3) world and a level box of ``half_extent`` (body frame) at a waypoint
+    (0 if a point is inside)."""
+    p = np.asarray(points, float) - at.position
+    c, s_ = np.cos(at.yaw), np.sin(at.yaw)
+    local = np.abs(np.stack([c * p[:, 0] + s_ * p[:, 1], -s_ * p[:, 0] + c * p[:, 1], p[:, 2]], 1))
+    out = np.maximum(local - np.asarray(half_extent, float), 0.0)
+    return float(np.sqrt((out**2).sum(1)).min()) if len(p) else float("inf")

@@ -39,7 +39,7 @@ from leafnbv.scenarios.mission.geometry import MissionGeometry, mission_geometry
 from leafnbv.scenarios.mission.record import MissionRecord, MissionStatus, Step, Transit
 from leafnbv.sim.camera import Intrinsics, NoiseModel, render
 from leafnbv.sim.plant.cloud import OTHER, TABLE, PlantCloud
-from leafnbv.sim.quadrotor import QuadrotorBody, WindParams
+from leafnbv.sim.quadrotor import QuadrotorBody
 from leafnbv.sim.renderer import WorldRenderer
 from leafnbv.sim.world import SimWorld
 
@@ -49,8 +49,7 @@ RECON_VOXEL = 0.001
 
 
 def intrinsics_of(s: MissionScenario) -> Intrinsics:
-    c = s.camera
-    return Intrinsics.from_fov(c.width, c.height, c.hfov_deg, c.vfov_deg, c.near, c.far)
+    return s.camera.intrinsics()
 
 
 def observe(frame, tree: cKDTree, tolerance: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -213,11 +212,11 @@ def run_mission(s: MissionScenario, cloud: PlantCloud, on_step=None, progress: b
         problem = PlanningProblem(model.points, model.leaf_index, cands, predicted, rec.budget, dist=cost)
         policy = make_policy(s.planner.method, s.planner.window, s.planner.scoring)
         pad = geo.pad  # landed on the home pad beside the plant
-        body = QuadrotorBody(world, geo.vehicle, pad.position, pad.yaw, wind=WindParams(sigma=s.vehicle.wind_sigma),
+        body = QuadrotorBody(world, geo.vehicle, pad.position, pad.yaw, wind=s.flight.wind(),
                              rng=np.random.default_rng([s.seed, 1]))
-        body.set_gimbal(geo.waypoints[cands.start].pitch)
-        m = Mission(s, geo, rec, world, body, GeometricController(geo.vehicle), FlyParams(), k,
-                    NoiseModel(sigma_per_m2=s.camera.sigma_per_m2) if s.camera.noise else None,
+        body.set_gimbal(pad.pitch)  # level on the pad; the take-off turns it to s1's pitch
+        m = Mission(s, geo, rec, world, body, GeometricController(geo.vehicle, dt=world.params.timestep),
+                    s.flight.fly_params(), k, s.camera.noise_model() if s.camera.noise else None,
                     np.random.default_rng(s.seed), cKDTree(model.points), problem.initial_state())
         rec.timings.setup = time.perf_counter() - t0
         log = m.transit("takeoff", geo.takeoff())  # settles at s1

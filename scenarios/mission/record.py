@@ -27,6 +27,8 @@ class MissionStatus(str, Enum):
     COLLISION = "COLLISION"
     DIVERGED = "DIVERGED"
     TIMEOUT = "TIMEOUT"
+    TRACKING_ERROR = "TRACKING_ERROR"
+    """The body strayed farther from its reference than [flight] max_tracking_error."""
     INTERRUPTED = "INTERRUPTED"
     """Stopped by Ctrl-C or SIGTERM; what was observed so far is kept."""
     FAILED = "FAILED"
