@@ -58,8 +58,11 @@ class ViewsError(LeafnbvError, ValueError):
     """No candidate view can be placed (the plant is below the lowest height a vehicle may fly, ...)."""
 
 
-MIN_ALTITUDE = 0.06
-"""Metres, default lowest height of a candidate view above the ground or table (see ``CylinderParams``)."""
+MIN_ALTITUDE = 0.10
+"""Metres, default lowest height of a candidate view above the ground or table: sized for the default
+vehicle (the D405-carrying Hummingbird-class quadrotor, rotor radius 0.10 m, collision half height 0.04 m):
+its rotor plane one rotor radius above the surface, where ground effect adds about 7 % thrust and falls off
+fast above (Cheeseman and Bennett 1955: T_IGE / T_OGE = 1 / (1 - (R / 4z)^2)), its body 6 cm clear."""
 MAX_VIEWS = 200
 """Candidates at the most: the receding horizon scores up to M^w sequences a step (M = 200, w = 3: 8 M)."""
 

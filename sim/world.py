@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from leafnbv.sim.plant.mesh_cache import default_cache_dir, mesh_leaves
-from leafnbv.sim.plant.meshing import LeafMesh, MeshParams, blob_mesh
+from leafnbv.sim.plant.meshing import LeafMesh, MeshParams, blob_mesh, cube_blob_mesh
 from leafnbv.sim.plant.obj import write_obj
 from leafnbv.sim.plant.cloud import BACKGROUND, LEAF_CLASSES, PLANT_CLASSES, SCENE_CLASSES, PlantCloud
 
@@ -48,8 +48,8 @@ class WorldParams:
     organ_voxel: float = 0.003
     """Non-leaf organs (stems, crown, flowers, berries) are built of octahedra on this voxel grid, metres."""
     scene_voxel: float = 0.004
-    """Scene objects (pot, supports) are built of overlapping octahedra on this grid, metres: closed enough
-    that a camera cannot see through a pot wall."""
+    """Scene objects (pot, supports) are built of overlapping cubes on this grid, metres: closed, so a camera
+    cannot see through a pot wall."""
     background: bool = False
     """Load background points (class 6) as bodies too."""
 
@@ -161,7 +161,7 @@ class SimWorld:
                     continue  # unmeshable (degenerate points): the world goes on without this leaf's body
                 v, f, two_sided = m.vertices, m.triangles, True
             elif cls in scene_classes:
-                v, f = blob_mesh(pts, self.params.scene_voxel, 0.9 * self.params.scene_voxel)
+                v, f = cube_blob_mesh(pts, self.params.scene_voxel)
                 two_sided = False
                 scene.append((cls, inst, v, f))
             else:

@@ -205,6 +205,15 @@ def check_vehicle(v: VehicleSection) -> None:
         raise ValueError(f"[vehicle] {exc}") from None
 
 
+def check_flyable_views(views: CylinderParams, v: VehicleSection) -> None:
+    """The lowest views leave the vehicle's body and camera off the ground (the error names both keys)."""
+    p = v.params()
+    need = float(p.collision_half_extent[2]) + float(p.camera_offset[2])  # box bottom below the camera, level
+    if views.min_altitude < need:
+        raise ValueError(f"[views] min_altitude = {views.min_altitude} m puts the {v.preset}'s body into the ground "
+                         f"(its collision box reaches {need:.3f} m below its camera): raise it or change [vehicle] preset")
+
+
 @dataclass(frozen=True)
 class MissionScenario:
     seed: Annotated[int, Range(ge=0)] = 0
@@ -224,6 +233,7 @@ class MissionScenario:
 
     def __post_init__(self):
         check_vehicle(self.vehicle)
+        check_flyable_views(self.views, self.vehicle)
 
 
 @dataclass(frozen=True)
@@ -247,6 +257,7 @@ class ClosedLoopGrid:
 
     def __post_init__(self):
         check_vehicle(self.vehicle)
+        check_flyable_views(self.views, self.vehicle)
 
     def plant_sections(self) -> list[tuple[str, PlantSection]]:
         """``(name, [plant] section)`` of every plant of the grid, in order."""

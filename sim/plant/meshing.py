@@ -301,3 +301,28 @@ def blob_mesh(points: np.ndarray, voxel: float = 0.003, radius: float = 0.0018) 
     verts = (centres[:, None, :] + axes[None]).reshape(-1, 3)
     tris = (faces[None] + 6 * np.arange(len(centres))[:, None, None]).reshape(-1, 3)
     return verts, tris
+
+
+def cube_blob_mesh(points: np.ndarray, voxel: float = 0.004, scale: float = 1.5) -> tuple[np.ndarray, np.ndarray]:
+    """A closed stand-in surface for a large object (a pot, a support): a cube at each occupied voxel.
+
+    Cubes of side ``scale`` x ``voxel`` at each occupied cell's point centroid overlap their neighbours,
+    diagonal ones too, so a surface sampled more densely than the grid leaves no pinhole a camera ray
+    could pass (octahedra, enough for thin stems, do leave some).  Returns vertices (8 V, 3) float64
+    metres and triangles (12 V, 3) int64 (outward winding).
+    """
+    pts = np.asarray(points, np.float64)
+    if len(pts) == 0:
+        return np.zeros((0, 3)), np.zeros((0, 3), np.int64)
+    _, inv = np.unique(np.floor(pts / voxel).astype(np.int64), axis=0, return_inverse=True)
+    inv = inv.reshape(-1)
+    cnt = np.bincount(inv).astype(np.float64)
+    centres = np.stack([np.bincount(inv, pts[:, j]) for j in range(3)], 1) / cnt[:, None]
+    h = 0.5 * scale * voxel
+    corners = np.array([[x, y, z] for x in (-h, h) for y in (-h, h) for z in (-h, h)], np.float64)
+    faces = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                      [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]], np.int64)
+    verts = (centres[:, None, :] + corners[None]).reshape(-1, 3)
+    tris = (faces[None] + 8 * np.arange(len(centres))[:, None, None]).reshape(-1, 3)
+    return verts, tris
+

@@ -37,6 +37,8 @@ GRID = SCENARIOS_DIR / "closed_loop_grid.toml"
     ("planner.window=0", r"\[planner\] window: must be >= 1"),
     ('planner.method="magic"', r"\[planner\] method: must be one of 'attention', 'cig', 'rh-cig'"),
     ('vehicle.preset="jumbo"', r"unknown vehicle 'jumbo'"),
+    ("views.min_altitude=0.005", r"\[views\] min_altitude = 0.005 m puts the hummingbird's body into the ground"),
+    ('views.low_rows="sink"', r"\[views\] low_rows: must be one of 'lift', 'drop'"),
 ])
 def test_a_bad_mission_value_names_its_key(override, message):
     with pytest.raises(ConfigError, match=message):
