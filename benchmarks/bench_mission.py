@@ -1,8 +1,11 @@
-"""Wall time of the demo mission split into planning, flying, rendering, metrics and logging; its recording's size.
+"""Wall time of the demo mission split by part, a full-resolution scan's, and the recording's size.
 
-Run: ``.venv/bin/python benchmarks/bench_mission.py``.  Prints figures, asserts nothing.
+Run: ``.venv/bin/python benchmarks/bench_mission.py [--skip-full]``.  Prints figures, asserts nothing.
 Runs the demo twice: with a cold mesh cache (first run on a machine) and warm.
-Targets (issue 6): the demo under 60 s, planning + rendering under 10 s.
+Targets (issue 11): the demo cold (empty cache) <= 10 s; warm <= 1.3 x its plan + fly + render time.
+Then a scan at the dataset's density (about 1.1 M points: `plant generate --scan`): load, mission
+geometry, meshing cold and warm, visibility, per-view plan / fly / render / metrics and the total;
+target: its set-up (load to the first take-off) <= 20 s cold.
 Then (issue 14) the recording: bytes and write seconds per view of ``mission.rrd``, and the same for
 recordings of the first quarter, half, three quarters and all of one mission's captures, with the
 marginal bytes per view between them: a recording linear in the mission keeps the marginal figure
@@ -47,7 +50,37 @@ def recording_scaling(out: Path) -> None:
         last = (k, size)
 
 
+def _parts(tm: dict) -> str:
+    return ", ".join(f"{k} {v:.1f} s" for k, v in tm.items())
+
+
+def full_resolution(folder: Path) -> None:
+    """The demo's mission on a scan at the dataset's density, cold and warm."""
+    from leafnbv.scenarios.cli.plant_jobs import generate
+    from leafnbv.sim.plant.io import read_plant
+    from leafnbv.sim.plant.scan import SCAN_LIKE
+
+    scan = folder / "scan.xyz"
+    g = generate("A", 7, 0, scan, setting="pot", scan_density=True, artifacts=SCAN_LIKE)
+    t = time.perf_counter()
+    cloud = read_plant(scan)
+    t_load = time.perf_counter() - t
+    print(f"full-resolution scan: {g['points']:,} points ({scan.stat().st_size / 1e6:.0f} MB), read in {t_load:.2f} s")
+    for label in ("cold cache", "warm cache"):
+        t = time.perf_counter()
+        s = run_scenario("demo", ["output.rrd=false", f'plant.file="{scan}"'], out=folder / "m", progress=False)
+        wall = time.perf_counter() - t
+        tm, n = s["timings_s"], max(1, s["n_views"])
+        per_view = ", ".join(f"{k} {1e3 * tm[k] / n:.0f} ms" for k in ("planning", "flying", "rendering", "metrics"))
+        print(f"  {label}: {wall:.1f} s wall; set-up {t_load + tm['setup']:.1f} s (load {t_load:.1f}, geometry "
+              f"{tm['geometry']:.1f}, meshing and world {tm['world']:.1f}, visibility {tm['visibility']:.1f}); "
+              f"per view {per_view}; {s['n_views']} views, F1 {100 * (s['f1'] or 0):.1f} %, {s['status']}")
+    del cloud
+
+
 def main() -> None:
+    import sys
+
     with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as out:
         os.environ["LEAFNBV_CACHE"] = cache
         for label in ("cold cache", "warm cache"):
@@ -55,15 +88,17 @@ def main() -> None:
             s = run_scenario("demo", out=out, progress=False)
             wall = time.perf_counter() - t
             tm = s["timings_s"]
-            parts = ", ".join(f"{k} {v:.1f} s" for k, v in tm.items())
-            print(f"demo mission, {label}: {wall:.1f} s wall ({parts}); planning + rendering "
-                  f"{tm['planning'] + tm['rendering']:.1f} s; {s['n_views']} views, status {s['status']}")
+            core = tm["planning"] + tm["flying"] + tm["rendering"]
+            print(f"demo mission, {label}: {wall:.1f} s wall ({_parts(tm)}); plan + fly + render {core:.1f} s, "
+                  f"wall / that {wall / core:.2f}; {s['n_views']} views, status {s['status']}")
         size = (Path(out) / "mission.rrd").stat().st_size
         print(f"mission.rrd: {size / 1e6:.2f} MB for {s['n_views']} views = {size / s['n_views'] / 1e3:.1f} kB "
               f"({size / s['n_views']:.0f} bytes) per view; written in {tm['logging']:.2f} s "
               f"({1e3 * tm['logging'] / s['n_views']:.0f} ms per view)")
         print("recording of part of one mission (static plant, scene and meshes included in each):")
         recording_scaling(Path(out))
+        if "--skip-full" not in sys.argv:
+            full_resolution(Path(out))
 
 
 if __name__ == "__main__":

@@ -188,6 +188,7 @@ def run_mission(s: MissionScenario, cloud: PlantCloud, on_step=None, progress: b
     model, cands = geo.model, geo.cands
     rec = MissionRecord(s, cloud.name, model, cands, budgets(cands.radius)[s.planner.budget],
                         charge_transits=s.pad.charge)
+    rec.timings.geometry = time.perf_counter() - t0
     if on_start:
         on_start(rec)
     # the paper's cylinder puts some views where a real vehicle's body would be inside the foliage or the pot
@@ -198,10 +199,12 @@ def run_mission(s: MissionScenario, cloud: PlantCloud, on_step=None, progress: b
         return rec
     k = intrinsics_of(s)
     with SimWorld() as world:
-        world.load_plant(cloud, progress=progress)
+        with rec.timings.part("world"):
+            world.load_plant(cloud, progress=progress)
         rec.leaf_meshes = world.plant.leaf_meshes
         rec.scenery, rec.ground_z = cloud.crop_classes((OTHER, TABLE)), world.plant.ground_z
-        predicted, rendered = _visibility_sets(s, model, cands, WorldRenderer(world, k, model.digest()))
+        with rec.timings.part("visibility"):
+            predicted, rendered = _visibility_sets(s, model, cands, WorldRenderer(world, k, model.digest()))
         seen = np.zeros(len(model), bool)
         for r in rendered:
             seen[r] = True

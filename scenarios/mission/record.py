@@ -90,6 +90,13 @@ class Timings:
     """Wall seconds per part of the mission; :meth:`part` times a block into one of them."""
 
     setup: float = 0.0
+    """Everything before the take-off: the three parts below and the rest (model, planner, vehicle)."""
+    geometry: float = 0.0
+    """Candidates, routes between every pair of them."""
+    world: float = 0.0
+    """Meshing (cold: Poisson per leaf; warm: the cache) and loading the world."""
+    visibility: float = 0.0
+    """What the planner predicts each view sees, and what the camera sees there (G)."""
     planning: float = 0.0
     flying: float = 0.0
     rendering: float = 0.0

@@ -82,6 +82,14 @@ def _mesh_into_cache(args) -> None:
     mesh_leaf_cached(points, params, cache)
 
 
+def _main_is_importable() -> bool:
+    """Worker processes re-import ``__main__`` from its file: not possible when it was read from stdin."""
+    import sys
+
+    main_file = getattr(sys.modules.get("__main__"), "__file__", None)
+    return main_file is None or os.path.exists(main_file)
+
+
 def mesh_leaves(leaves: list[np.ndarray], params: MeshParams = MeshParams(), cache_dir: Path | None = None,
                 workers: int | None = None, progress: bool = False, label: str = "leaves") -> list[LeafMesh]:
     """:func:`mesh_leaf_cached` of each (N_k, 3) metre point set, the misses meshed on ``workers`` processes
@@ -95,7 +103,7 @@ def mesh_leaves(leaves: list[np.ndarray], params: MeshParams = MeshParams(), cac
         from tqdm import tqdm
 
         bar = tqdm(total=len(missing), desc=f"meshing {label}", unit="leaf")
-    if workers > 1 and len(missing) >= 4:
+    if workers > 1 and len(missing) >= 4 and _main_is_importable():
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
         from concurrent.futures.process import BrokenProcessPool
