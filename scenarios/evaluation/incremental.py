@@ -59,8 +59,10 @@ class GrowingReconstruction:
         if self._tree is not None:
             d, _ = self._tree.query(new, k=1, distance_upper_bound=self.tolerance)
             self._precise += int(np.count_nonzero(d < self.tolerance))
-            for hits in cKDTree(new).query_ball_tree(self._tree, r=np.nextafter(self.tolerance, 0)):
-                self._recalled[hits] = True
+            open_ = np.flatnonzero(~self._recalled)  # reference points no point has reached yet
+            if len(open_):
+                d, _ = cKDTree(new).query(self.reference[open_], k=1, distance_upper_bound=self.tolerance)
+                self._recalled[open_[d < self.tolerance]] = True
         return len(new)
 
     @property

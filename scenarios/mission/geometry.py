@@ -100,6 +100,31 @@ class MissionGeometry:
         return float(np.linalg.norm(self.cands.views[b].position - self.cands.views[a].position))
 
 
+def cached_routed_distances(positions: np.ndarray, obstacle: Obstacle, params: RoutingParams) -> np.ndarray:
+    """:func:`~leafnbv.flight.routing.routed_distances`, kept on disk beside the mesh cache (keyed by the
+    obstacle's points, the positions and the routing parameters): a warm mission does not route again."""
+    import hashlib
+
+    from leafnbv.atomicio import atomic_path
+    from leafnbv.sim.plant.mesh_cache import default_cache_dir
+
+    h = hashlib.sha1(np.ascontiguousarray(obstacle.tree.data, np.float64).tobytes())
+    h.update(np.ascontiguousarray(positions, np.float64).tobytes())
+    h.update(repr((params, obstacle.axis_xy.tolist(), "routes-v1")).encode())
+    path = default_cache_dir() / "routes" / f"{h.hexdigest()}.npy"
+    try:
+        out = np.load(path, allow_pickle=False)
+        if out.shape == (len(positions), len(positions)):
+            return out
+    except (OSError, ValueError):
+        pass
+    out = routed_distances(positions, obstacle, params)
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as fh:
+            np.save(fh, out, allow_pickle=False)
+    return out
+
+
 def scene_points(cloud: PlantCloud, s: MissionScenario) -> np.ndarray:
     """(K, 3) metres world: what besides the plant the vehicle must keep clear of (the world loads it too)."""
     classes = SCENE_CLASSES + ((BACKGROUND,) if s.scene.background else ())
@@ -134,7 +159,7 @@ def mission_geometry(s: MissionScenario, cloud: PlantCloud) -> MissionGeometry:
     else:
         body_clear = np.array([box_gap(solid, w, vehicle.collision_half_extent) for w in wps])
         view_clearance = VIEW_MARGIN
-    routed = routed_distances(centres, obstacle, rparams)
+    routed = cached_routed_distances(centres, obstacle, rparams)
     cands, unsafe, note = _safe_start(cands, body_clear, view_clearance)
     s1 = cands.views[cands.start]
     az = s1.azimuth + np.radians(s.pad.azimuth_offset_deg)

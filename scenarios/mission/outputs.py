@@ -163,9 +163,11 @@ def _write_products(rec, out: Path) -> None:
         from leafnbv.sim.plant.meshing import MeshParams
         from leafnbv.sim.plant.obj import write_obj
 
-        # meshes for looking at, as the world's (surface metrics use the paper's setting)
+        # meshes for looking at (surface metrics use the paper's setting): the noisy reconstruction thinned to
+        # 2 mm, about the sensor's error at the views' range, and Poisson at depth 6 (2.5 mm cells on a 15 cm leaf)
         ids = np.unique(cloud.instance_ids)
-        for k, m in zip(ids, mesh_leaves([cloud.points[cloud.instance_ids == k] for k in ids], MeshParams.render())):
+        params = MeshParams(depth=6, voxel=0.002)
+        for k, m in zip(ids, mesh_leaves([cloud.points[cloud.instance_ids == k] for k in ids], params)):
             if m.method != "none":
                 write_obj(out / "meshes" / f"leaf_{int(k):03d}.obj", m.vertices, m.triangles)
     if s.output.figure:

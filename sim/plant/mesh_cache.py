@@ -1,4 +1,4 @@
-"""Leaf meshes cached on disk (OBJ + JSON, keyed by a hash of the points and parameters), built in parallel.
+"""Leaf meshes cached on disk (one ``.npz`` each, keyed by a hash of the points and parameters), built in parallel.
 
 A cold start meshes every leaf of a plant: :func:`mesh_leaves` spreads the
 leaves not yet in the cache over the machine's cores (each Poisson runs on
@@ -8,14 +8,15 @@ one thread, FACTS.md), then reads every mesh from the cache.
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 
+from leafnbv.atomicio import atomic_path
 from leafnbv.sim.plant.meshing import LeafMesh, MeshParams, mesh_leaf
-from leafnbv.sim.plant.obj import read_obj, write_obj
 
 
 def default_cache_dir() -> Path:
@@ -31,50 +32,35 @@ def _key(points: np.ndarray, params: MeshParams) -> str:
 
 
 def _read_cached(path: Path) -> LeafMesh | None:
-    import json
-
-    meta = path.with_suffix(".json")
-    if not (path.exists() and meta.exists()):
+    if not path.exists():
         return None
     try:
-        info = json.loads(meta.read_text())
-        v, f = read_obj(path)
-        return LeafMesh(v, f, info["method"], info["n_points"], info["s2p"], info["p2s"], info.get("note", ""))
-    except (ValueError, KeyError, OSError):
+        with np.load(path, allow_pickle=False) as z:
+            info = json.loads(str(z["meta"]))
+            return LeafMesh(z["vertices"].astype(np.float64), z["triangles"].astype(np.int64), info["method"],
+                            info["n_points"], info["s2p"], info["p2s"], info.get("note", ""))
+    except (ValueError, KeyError, OSError, EOFError):
         return None  # a damaged cache entry is rebuilt
 
 
 def mesh_leaf_cached(points: np.ndarray, params: MeshParams = MeshParams(), cache_dir: Path | None = None) -> LeafMesh:
-    """:func:`mesh_leaf` with an on-disk OBJ cache (``cache_dir`` None = default)."""
-    from leafnbv.atomicio import write_json_atomic
-
+    """:func:`mesh_leaf` with an on-disk cache (``cache_dir`` None = the default), one ``.npz`` per mesh."""
     cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
-    path = cache / "meshes" / f"{_key(points, params)}.obj"
+    path = _path(points, params, cache)
     hit = _read_cached(path)
     if hit is not None:
         return hit
     mesh = mesh_leaf(points, params)
-    write_obj(path, mesh.vertices, mesh.triangles)
-    write_json_atomic(path.with_suffix(".json"), {
-        "method": mesh.method, "n_points": mesh.n_points, "s2p": mesh.surface_to_points_p95,
-        "p2s": mesh.points_to_surface_p95, "note": mesh.note,
-    })
+    meta = json.dumps({"method": mesh.method, "n_points": mesh.n_points, "s2p": mesh.surface_to_points_p95,
+                       "p2s": mesh.points_to_surface_p95, "note": mesh.note})
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, vertices=mesh.vertices, triangles=mesh.triangles, meta=np.array(meta))
     return mesh
 
 
-def mesh_plant(cloud, params: MeshParams = MeshParams(), cache_dir: Path | None = None, progress: bool = False) -> list[LeafMesh]:
-    """One :class:`LeafMesh` per leaf of a :class:`~sim.plant.PlantCloud`, in dense leaf order."""
-    slices = cloud.leaf_slices()
-    it = enumerate(slices)
-    if progress:
-        from tqdm import tqdm
-
-        it = tqdm(it, total=len(slices), desc=f"meshing {cloud.name}", unit="leaf")
-    return [mesh_leaf_cached(cloud.points[idx], params, cache_dir) for _, idx in it]
-
-
 def _path(points: np.ndarray, params: MeshParams, cache: Path) -> Path:
-    return cache / "meshes" / f"{_key(points, params)}.obj"
+    return cache / "meshes" / f"{_key(points, params)}.npz"
 
 
 def _mesh_into_cache(args) -> None:
