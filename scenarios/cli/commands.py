@@ -26,6 +26,11 @@ def plant_generate(a) -> dict:
         art = replace(art, background_points=a.background)
     if a.scramble_ids:
         art = replace(art, scramble_ids=True)
+    if a.stages is not None:
+        from leafnbv.scenarios.cli.plant_jobs import generate_stages, parse_stages
+
+        return generate_stages(a.cultivar, parse_stages(a.stages), a.seed, Path(a.output), a.voxel, a.decimals,
+                               setting=a.setting, scan_density=a.scan, artifacts=art)
     return generate(a.cultivar, a.stage, a.seed, Path(a.output), a.voxel, a.decimals, setting=a.setting,
                     scan_density=a.scan, artifacts=art)
 

@@ -19,6 +19,8 @@ def build_parser() -> argparse.ArgumentParser:
     g = plant.add_parser("generate", help="generate a labelled strawberry plant (LAST-Straw format)")
     g.add_argument("--cultivar", choices=["A", "B"], default="A", help="A: like A2 (fewer, larger leaves); B: like B1")
     g.add_argument("--stage", type=int, choices=range(1, N_STAGES + 1), metavar=f"1..{N_STAGES}", default=7)
+    g.add_argument("--stages", default=None, metavar="K-L|K,L,..", help="a series of the same plant (e.g. 1-14): "
+                   "-o is then a folder of dataset-named files (A2_20220512_a.xyz ...), leaf ids consistent across it")
     g.add_argument("--seed", type=int, default=0)
     g.add_argument("--setting", choices=["pot", "table", "field"], default="pot",
                    help="pot: in a pot on a table (the dataset's); table: crown on a bare table; field: crown on the soil")
@@ -29,7 +31,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--scramble-ids", action="store_true", help="instance ids with gaps, out of order")
     g.add_argument("--voxel", type=float, default=None, help="downsample to this voxel size, metres")
     g.add_argument("--decimals", type=int, default=6, help="digits after the millimetre point in .xyz (default 6)")
-    g.add_argument("-o", "--output", required=True, help="output file (.xyz millimetres, or .ply)")
+    g.add_argument("-o", "--output", required=True, help="output file (.xyz millimetres, or .ply); with --stages a folder")
     g.set_defaults(func=commands.plant_generate)
 
     i = plant.add_parser("info", help="points, classes, leaves, extent and an occlusion estimate")

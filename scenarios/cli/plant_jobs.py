@@ -12,14 +12,17 @@ from pathlib import Path
 import numpy as np
 
 from leafnbv import ASSETS_DIR
+from leafnbv.errors import LeafnbvError
 
 from leafnbv.scenarios.report.plant import describe, occlusion_estimate
 from leafnbv.atomicio import write_csv_atomic, write_json_atomic
 from leafnbv.sim.plant.meshing import MeshParams, mesh_plant, write_obj
 from leafnbv.sim.plant.cloud import PlantCloud
 from leafnbv.sim.plant.generator import GenParams, generate_plant
+from leafnbv.sim.plant.growth import plant_life
 from leafnbv.sim.plant.scan import ScanArtifacts, apply_artifacts
 from leafnbv.sim.plant.io import read_plant, write_plant, write_xyz
+from leafnbv.sim.plant.stages import N_STAGES, stage_name
 
 #: The bundled default plant (generated, cultivar A, stage 7, seed 0, 2 mm voxels).
 BUNDLED_PLANT = ASSETS_DIR / "plant_A2_20220620_a.xyz"
@@ -45,6 +48,47 @@ def generate(cultivar: str, stage: int, seed: int, out: Path, voxel: float | Non
         "figures": "published" if plant.spec.published else "interpolated",
         "seconds": round(time.perf_counter() - t0, 3),
     }
+
+
+class StagesError(LeafnbvError, ValueError):
+    """A ``--stages`` value that names no stages of the 14."""
+
+
+def parse_stages(text: str) -> tuple[int, ...]:
+    """``"1-14"``, ``"3,5,7"`` or ``"2-4,9"`` -> the stages, ascending, each once."""
+    out = set()
+    for part in str(text).replace(" ", "").split(","):
+        lo, _, hi = part.partition("-")
+        try:
+            a, b = int(lo), int(hi or lo)
+        except ValueError:
+            raise StagesError(f"--stages {text!r}: use e.g. 1-14 or 3,5,7") from None
+        if not (1 <= a <= b <= N_STAGES):
+            raise StagesError(f"--stages {text!r}: stages run 1..{N_STAGES}, from low to high")
+        out.update(range(a, b + 1))
+    return tuple(sorted(out))
+
+
+def generate_stages(cultivar: str, stages, seed: int, out_dir: Path, voxel: float | None = None, decimals: int = 6,
+                    setting: str = "pot", scan_density: bool = False,
+                    artifacts: ScanArtifacts = ScanArtifacts()) -> dict:
+    """Plant ``seed`` at each of ``stages``, one dataset-named ``.xyz`` per stage in ``out_dir``: the same plant
+    growing, its leaf instance ids consistent across the series (unless ``artifacts`` scramble them per scan)."""
+    t0 = time.perf_counter()
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise StagesError(f"{out_dir}: with --stages the output is a folder, and this is a file")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    rows, ids = [], set()
+    for k in stages:
+        r = generate(cultivar, k, seed, out_dir / f"{stage_name(cultivar, k)}.xyz", voxel, decimals, setting,
+                     scan_density, artifacts)
+        rows.append({key: r[key] for key in ("file", "points", "leaves", "leaf_area_cm2", "target_leaf_area_cm2")})
+    life = plant_life(cultivar, seed)
+    for k in stages:
+        ids |= {lf.id for lf in life.leaves_at(k)}
+    return {"folder": str(out_dir), "cultivar": cultivar, "seed": seed, "stages": list(stages),
+            "leaves_over_the_series": len(ids), "files": rows, "seconds": round(time.perf_counter() - t0, 3)}
 
 
 def info(path: Path, occlusion: bool = True) -> dict:

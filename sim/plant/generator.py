@@ -13,9 +13,16 @@ petiole (class 2) per leaf rising from it, each ending in a trifoliate leaf
 instance id), emergent leaves (class 9) folded upright at the centre, and from
 mid-season flowers (4) and berries (3) on their own stalks (2).  Leaf count,
 leaf size, petiole length and spread grow with stage, and so does inter-leaf
-occlusion.  World frame: metres, z up, the plant's axis on the z axis, the
-table (or the soil) at z = 0.  The same (cultivar, stage, seed, params) gives
-the same cloud, bit for bit.
+occlusion.
+
+A seed is one plant that grows through the 14 stages (:mod:`~leafnbv.sim.plant.growth`
+schedules its organs): stage k + 1 of seed s is stage k of seed s a scan
+later, with the same leaves under the same instance ids (as in the dataset's
+temporally consistent plants A2 and B1), grown, plus new ones, minus the few
+that senesced.  World frame: metres, z up, the plant's axis on the z axis, the
+table (or the soil) at z = 0, the same pot and table at every stage: a
+plant's stages are aligned with each other.  The same (cultivar, stage, seed,
+params) gives the same cloud, bit for bit, whatever was generated before.
 """
 
 from __future__ import annotations
@@ -27,6 +34,7 @@ import numpy as np
 
 from leafnbv.sim.plant import organs
 from leafnbv.sim.plant.cloud import BERRY, CROWN, EMERGENT_LEAF, FLOWER, LEAF, OTHER, STEM, TABLE, PlantCloud
+from leafnbv.sim.plant.growth import EXPANSION, plant_life
 from leafnbv.sim.plant.stages import StageSpec, stage_spec
 
 
@@ -110,21 +118,30 @@ class GeneratedPlant:
 
 
 class _Builder:
-    """Accumulates sampled organs; used only inside :func:`generate_plant`."""
+    """Accumulates sampled organs; used only inside :func:`generate_plant`.
 
-    def __init__(self, rng: np.random.Generator, params: GenParams):
-        self.rng, self.params = rng, params
+    Each organ samples its points with a generator of its own (:meth:`rng`), seeded by the plant, the
+    stage and the organ, so that an organ's points do not depend on which other organs the stage has."""
+
+    def __init__(self, seed: int, cultivar: str, stage: int, params: GenParams):
+        self.seed, self.cultivar, self.stage, self.params = int(seed), cultivar, int(stage), params
         self.parts: list[tuple[np.ndarray, int, int, np.ndarray]] = []
         self.floor = -np.inf
         """Metres: points added from now on are lifted to at least this height."""
 
-    def add(self, mesh: organs.Mesh, cls: int, inst: int, colour, spacing: float | None = None, jitter: float = 10.0):
+    def rng(self, cls: int, inst: int) -> np.random.Generator:
+        """The sampling generator of organ (class, instance) at this stage."""
+        return np.random.default_rng([self.seed, ord(self.cultivar), self.stage, int(cls), int(inst) + 1])
+
+    def add(self, mesh: organs.Mesh, cls: int, inst: int, colour, spacing: float | None = None, jitter: float = 10.0,
+            part: int = 0):
         spacing = spacing or self.params.leaf_spacing
-        pts = organs.sample_surface(mesh, spacing, self.rng, self.params.noise)
+        rng = self.rng(cls, inst * 4 + part)
+        pts = organs.sample_surface(mesh, spacing, rng, self.params.noise)
         pts[:, 2] = np.maximum(pts[:, 2], self.floor)
         base = np.asarray(colour, np.float64)
-        shade = base + self.rng.normal(0.0, jitter, size=3)
-        rgb = np.clip(shade + self.rng.normal(0.0, jitter / 2, size=(len(pts), 3)), 0, 255)
+        shade = base + rng.normal(0.0, jitter, size=3)
+        rgb = np.clip(shade + rng.normal(0.0, jitter / 2, size=(len(pts), 3)), 0, 255)
         self.parts.append((pts, cls, inst, rgb))
 
     def cloud(self, name: str, source: str) -> PlantCloud:
@@ -133,21 +150,6 @@ class _Builder:
         inst = np.concatenate([np.full(len(p[0]), p[2]) for p in self.parts])
         rgb = np.concatenate([p[3] for p in self.parts]).round().astype(np.uint8)
         return PlantCloud(pts, rgb, cls, inst, name=name, source=source)
-
-
-def _leaf_areas(spec: StageSpec, rng: np.random.Generator) -> np.ndarray:
-    """(n_leaves,) m^2: split the stage's total leaf area, the largest leaf as published."""
-    n = spec.n_leaves
-    w = 0.55 + 0.45 * rng.random(n)
-    total = spec.leaf_area_m2
-    big = spec.largest_leaf_m2
-    if big is not None and n > 1 and total / n < big < 0.6 * total:
-        k = int(rng.integers(n))
-        rest = np.delete(w, k)
-        areas = np.insert(rest / rest.sum() * (total - big), k, big)
-        # the others must stay below the largest
-        return np.minimum(areas, big)
-    return w / w.sum() * total
 
 
 def _petiole_path(base: np.ndarray, azim: float, elev: float, length: float, droop: float) -> np.ndarray:
@@ -162,7 +164,10 @@ def _petiole_path(base: np.ndarray, azim: float, elev: float, length: float, dro
 
 def _trifoliate(area: float, shape: CultivarShape, tip: np.ndarray, azim: float, pitch_deg: float,
                 rng: np.random.Generator, fold: float, emergent: bool = False) -> organs.Mesh:
-    """Three leaflets of total one-sided ``area`` m^2 at petiole ``tip``, world frame."""
+    """Three leaflets of total one-sided ``area`` m^2 at petiole ``tip``, world frame.
+
+    ``rng`` draws the leaf's own shape (the generator passes a fresh generator of the leaf's traits, so a
+    leaf keeps its shape from stage to stage and only grows and turns)."""
     verts, tris, off = [], [], 0
     fractions = (0.38, 0.31, 0.31)
     yaws = (0.0, shape.lateral_yaw + rng.normal(0, 5), -shape.lateral_yaw + rng.normal(0, 5))
@@ -206,75 +211,98 @@ def _scene(b: _Builder, params: GenParams) -> float:
     return ph
 
 
+def _traits(seed: int, cultivar: str, kind: int, organ_id: int) -> np.random.Generator:
+    """A fresh generator of one organ's own traits (shape, attachment): the same at every stage."""
+    return np.random.default_rng([int(seed), ord(cultivar), 2000, int(kind), int(organ_id)])
+
+
+LEAF_MATURE_AGE = 8
+"""Stages after unfolding over which a leaf's petiole lowers from upright to the plant's spread."""
+STALK_ID0 = 1000
+"""Stem instance ids of flower and berry stalks start here (a leaf's petiole has the leaf's id)."""
+SENESCENT_COLOUR = (150, 140, 50)
+"""A leaf in its last scan before it is lost: yellowing (RGB)."""
+
+
 def generate_plant(cultivar: str, stage: int, seed: int = 0, params: GenParams = GenParams()) -> GeneratedPlant:
-    """Build a labelled strawberry plant like LAST-Straw scan (cultivar, stage).
+    """Build a labelled strawberry plant like LAST-Straw scan (cultivar, stage): plant ``seed`` at that stage.
+
+    One seed is one plant through all 14 stages (:func:`~leafnbv.sim.plant.growth.plant_life`): a leaf
+    keeps its instance id (class 9 while emergent, class 1 after; its petiole is the stem of the same id),
+    its attachment and its shape; it grows, lowers and spreads with age and yellows in its last scan before
+    it senesces.  A flower keeps its id as the berry it becomes (its stalk is stem ``STALK_ID0 + id``).
 
     Args:
         cultivar: "A" (like plant A2: fewer, larger leaves) or "B" (like B1).
         stage: growth stage 1..14.
-        seed: random seed; with the other arguments it fixes every number.
+        seed: the plant; with the other arguments it fixes every number, whatever was generated before.
     """
     spec = stage_spec(cultivar, stage)
-    shape = CULTIVARS[spec.cultivar]
-    rng = np.random.default_rng([int(seed), ord(spec.cultivar), spec.stage])
-    g = (spec.stage - 1) / 13.0
-    b = _Builder(rng, params)
+    c, k = spec.cultivar, spec.stage
+    shape = CULTIVARS[c]
+    life = plant_life(c, int(seed))
+    g = (k - 1) / 13.0
+    b = _Builder(seed, c, k, params)
     soil_z = _scene(b, params)
     b.floor = GROUND_CLEARANCE  # organs that would droop into the table or the soil rest on it instead
     crown_r = 0.012 + 0.012 * g
     crown_c = np.array([0, 0, soil_z + 0.006])
     b.add(organs.transform(organs.ellipsoid((crown_r, crown_r, 0.012)), np.eye(3), crown_c), CROWN, 0, (110, 80, 50))
 
-    stem_id = 0
     base_z = crown_c + np.array([0, 0, 0.008])
-    areas = _leaf_areas(spec, rng)
-    n = spec.n_leaves
-    az0 = rng.uniform(0, 2 * np.pi)
+    az0 = _traits(seed, c, 0, 0).uniform(0, 2 * np.pi)
     elev_old = np.interp(g, [0, 1], shape.elev_old)
     plen = np.interp(g, [0, 1], shape.petiole_len)
     leaf_area = {}
-    for i in range(n):  # i = 0 is the oldest, outermost leaf
-        age = 1.0 - i / max(n - 1, 1)
-        azim = az0 + i * np.radians(137.5) + rng.normal(0, 0.12)
-        elev = np.radians(np.interp(age, [0, 1], [shape.elev_young, elev_old]) + rng.normal(0, 7))
-        length = plen * rng.uniform(0.75, 1.15) * (0.8 + 0.2 * age)
+    for leaf in life.leaves_at(k):
+        t = _traits(seed, c, LEAF, leaf.id)
+        azim = az0 + leaf.order * np.radians(137.5) + t.normal(0, 0.12)
+        elev_offset, plen_factor = t.normal(0, 7), t.uniform(0.75, 1.15)
+        em_elev, em_len = t.uniform(78, 86), t.uniform(0.03, 0.05)
         base = base_z + 0.6 * crown_r * np.array([np.cos(azim), np.sin(azim), 0])
-        path = _petiole_path(base, azim, elev, length, droop=0.05 + 0.1 * age)
-        b.add(organs.tube(path, 0.0016), STEM, stem_id, (95, 135, 60))
-        stem_id += 1
-        pitch = np.interp(age, [0, 1], [25.0, -12.0])
-        mesh = _trifoliate(areas[i], shape, path[-1], azim, pitch, rng, fold=shape.fold)
-        b.add(mesh, LEAF, i, (55, 115, 35), jitter=12)
-        leaf_area[(LEAF, i)] = organs.mesh_area(mesh)
+        if not leaf.is_leaf(k):  # emergent: folded upright at the crown on a short petiole
+            path = _petiole_path(base, azim, np.radians(em_elev), em_len * (1 + g), droop=0.0)
+            b.add(organs.tube(path, 0.0012), STEM, leaf.id, (120, 160, 70))
+            mesh = _trifoliate(leaf.area(k), shape, path[-1], azim, 55.0, t, fold=55.0, emergent=True)
+            b.add(mesh, EMERGENT_LEAF, leaf.id, (110, 170, 60), jitter=8)
+            leaf_area[(EMERGENT_LEAF, leaf.id)] = organs.mesh_area(mesh)
+            continue
+        mature = min(1.0, leaf.age(k) / LEAF_MATURE_AGE)
+        senescent = leaf.dies == k  # its last scan: it is gone at the next
+        elev = np.radians(np.interp(mature, [0, 1], [shape.elev_young, elev_old]) + elev_offset - 12 * senescent)
+        grown = min(1.0, (leaf.age(k) + 1) / len(EXPANSION))
+        length = plen * plen_factor * (0.8 + 0.2 * mature) * (0.6 + 0.4 * grown)
+        path = _petiole_path(base, azim, elev, length, droop=0.05 + 0.1 * mature + 0.1 * senescent)
+        b.add(organs.tube(path, 0.0016), STEM, leaf.id, (95, 135, 60))
+        pitch = np.interp(mature, [0, 1], [25.0, -12.0])
+        mesh = _trifoliate(leaf.area(k) * life.area_scale[k - 1], shape, path[-1], azim, pitch, t, fold=shape.fold)
+        b.add(mesh, LEAF, leaf.id, SENESCENT_COLOUR if senescent else (55, 115, 35), jitter=12)
+        leaf_area[(LEAF, leaf.id)] = organs.mesh_area(mesh)
 
-    for j in range(spec.n_emergent):
-        azim = rng.uniform(0, 2 * np.pi)
-        length = rng.uniform(0.03, 0.05) * (1 + g)
-        path = _petiole_path(base_z, azim, np.radians(rng.uniform(78, 86)), length, droop=0.0)
-        b.add(organs.tube(path, 0.0012), STEM, stem_id, (120, 160, 70))
-        stem_id += 1
-        mesh = _trifoliate(rng.uniform(8e-4, 2e-3) * (1 + g), shape, path[-1], azim, 55.0, rng, fold=55.0, emergent=True)
-        b.add(mesh, EMERGENT_LEAF, j, (110, 170, 60), jitter=8)
-        leaf_area[(EMERGENT_LEAF, j)] = organs.mesh_area(mesh)
+    for truss in life.trusses_at(k):
+        t = _traits(seed, c, FLOWER, truss.id)
+        azim, length_factor, elev = t.uniform(0, 2 * np.pi), t.uniform(0.5, 0.85), np.radians(t.uniform(25, 50))
+        flower_r, tilt = t.uniform(0.008, 0.011), np.radians(t.uniform(20, 50))
+        berry_len, berry_r, ripe_age = t.uniform(0.02, 0.032), t.uniform(0.01, 0.014), int(t.integers(1, 4))
+        kind = truss.kind(k)
+        path = _petiole_path(base_z, azim, elev, plen * length_factor, droop=0.25 if kind == "berry" else 0.05)
+        b.add(organs.tube(path, 0.0011), STEM, STALK_ID0 + truss.id, (100, 140, 65))
+        tip = path[-1]
+        if kind == "flower":
+            rot = organs.rotation_zyx(azim, -tilt)
+            b.add(organs.transform(organs.flower(flower_r), rot, tip), FLOWER, truss.id, (240, 238, 225), jitter=5)
+        else:
+            age = truss.berry_age(k)
+            size = 0.5 + 0.5 * min(1.0, (age + 1) / 3)
+            mesh = organs.transform(organs.berry(berry_len * size, berry_r * size), np.eye(3), tip)
+            b.add(mesh, BERRY, truss.id, (200, 35, 35) if age >= ripe_age else (175, 195, 95), jitter=10)
 
-    for kind, count in ((FLOWER, spec.n_flowers), (BERRY, spec.n_berries)):
-        for j in range(count):
-            azim = rng.uniform(0, 2 * np.pi)
-            length = plen * rng.uniform(0.5, 0.85)
-            droop = 0.25 if kind == BERRY else 0.05
-            path = _petiole_path(base_z, azim, np.radians(rng.uniform(25, 50)), length, droop=droop)
-            b.add(organs.tube(path, 0.0011), STEM, stem_id, (100, 140, 65))
-            stem_id += 1
-            tip = path[-1]
-            if kind == FLOWER:
-                rot = organs.rotation_zyx(azim, -np.radians(rng.uniform(20, 50)))
-                b.add(organs.transform(organs.flower(rng.uniform(0.008, 0.011)), rot, tip), FLOWER, j, (240, 238, 225), jitter=5)
-            else:
-                ripe = rng.random() < 0.6
-                mesh = organs.transform(organs.berry(rng.uniform(0.02, 0.032), rng.uniform(0.01, 0.014)), np.eye(3), tip)
-                b.add(mesh, BERRY, j, (200, 35, 35) if ripe else (175, 195, 95), jitter=10)
-
-    source = f"leafnbv generator cultivar={spec.cultivar} stage={spec.stage} seed={seed} setting={params.setting}"
+    source = f"leafnbv generator cultivar={c} stage={k} seed={seed} setting={params.setting}"
     cloud = b.cloud(spec.name, source)
-    areas_aligned = np.array([leaf_area[(int(c), int(k))] for c, k in cloud.leaf_keys])
+    areas_aligned = np.array([leaf_area[(int(cl), int(i))] for cl, i in cloud.leaf_keys])
     return GeneratedPlant(cloud=cloud, spec=spec, seed=int(seed), leaf_area_m2=areas_aligned)
+
+
+def generate_series(cultivar: str, stages, seed: int = 0, params: GenParams = GenParams()) -> list[GeneratedPlant]:
+    """Plant ``seed`` at each of ``stages`` (each the same as :func:`generate_plant` of that stage alone)."""
+    return [generate_plant(cultivar, k, seed, params) for k in stages]

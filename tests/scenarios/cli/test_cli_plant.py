@@ -38,3 +38,17 @@ def test_bad_file_is_one_error_line(tmp_path, capsys):
     assert main(["plant", "info", str(bad)]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: ") and "bad.xyz:2" in err and "Traceback" not in err
+
+
+def test_generate_a_series_keeps_leaf_ids(tmp_path, capsys):
+    out = tmp_path / "series"
+    assert main(["--json", "plant", "generate", "--cultivar", "A", "--stages", "4-6", "--voxel", "0.004", "-o", str(out)]) == 0
+    s = json.loads(capsys.readouterr().out)
+    names = sorted(p.name for p in out.glob("*.xyz"))
+    assert names == ["A2_20220531_a.xyz", "A2_20220608_a.xyz", "A2_20220616_a.xyz"] and len(s["files"]) == 3
+    ids = [{(int(c), int(i)) for c, i in read_plant(out / n).leaf_keys} for n in names]
+    same = lambda a, b: {i for _, i in a} & {i for _, i in b}
+    assert len(same(ids[0], ids[1])) >= len(ids[0]) - 2 and len(same(ids[1], ids[2])) >= len(ids[1]) - 2
+    assert s["leaves_over_the_series"] == len({i for x in ids for _, i in x})
+    assert main(["plant", "generate", "--stages", "9-2", "-o", str(tmp_path / "x")]) == 2
+    assert "--stages '9-2'" in capsys.readouterr().err
