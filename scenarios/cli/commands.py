@@ -138,7 +138,8 @@ def run(a) -> dict:
     if (out / "mission.rrd").exists():
         print(f"Rerun recording: {out}/mission.rrd  (open it with: rerun {out}/mission.rrd)")
     return {k: s[k] for k in ("status", "detail", "plant", "n_views", "views", "budget_m", "chord_total_m",
-                              "planned_total_m", "flown_tour_m", "budget_used_pct", "f1", "timings_s")}
+                              "planned_total_m", "flown_tour_m", "budget_used_pct", "f1", "planner_model",
+                              "timings_s")}
 
 
 def compare(a) -> None:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-from typing import Annotated
+from typing import Annotated, Literal
 
 from leafnbv.planner.methods import POLICY_METHODS, PolicyMethod
 from leafnbv.planner.views import BUDGET_NAMES, BudgetName, CylinderParams
@@ -80,6 +80,10 @@ class RoutingSection:
     (the Crazyflie-class collision box is 0.11 m square: 0.078 m half-diagonal)."""
     view_clearance: Annotated[float, Range(ge=0, le=1)] = 0.08
     """Candidate views whose body position is closer than this to the plant are not flown to."""
+    obstacle: Literal["truth", "model"] = "truth"
+    """What routing and the view clearance keep away from: "truth" (the true plant, as the vehicle's own
+    obstacle sensing would) or "model" (the planner's model: with a prior, a plant that has grown since can
+    be hit).  The same with planner.model = "truth"."""
 
 
 @dataclass(frozen=True)
@@ -109,6 +113,22 @@ class MissionScenario:
 
         if self.vehicle.preset not in PRESETS:
             raise ValueError(f"[vehicle] preset: unknown vehicle {self.vehicle.preset!r} (use {', '.join(sorted(PRESETS))})")
+        check_model_source(self.planner, self.visibility)
+        p = self.planner
+        if p.model != "truth" and not p.prior_file and not self.plant.file and self.plant.stage - p.prior_age < 1:
+            raise ValueError(f"[planner] prior_age = {p.prior_age}: the plant is stage {self.plant.stage}, so there is "
+                             f"no stage {self.plant.stage - p.prior_age} to take the prior from (use a smaller "
+                             "prior_age, or give prior_file)")
+
+
+def check_model_source(planner, visibility, methods=()) -> None:
+    """What a planner model source cannot be combined with (raises ``ValueError``)."""
+    if planner.model == "observed" and visibility.model != "hpr":
+        raise ValueError("[planner] model = \"observed\" is predicted again after every capture on a cloud that is "
+                         "never meshed: it needs [visibility] model = \"hpr\"")
+    if planner.model == "observed" and "oracle" in methods:
+        raise ValueError("[planner] model = \"observed\" plans one view at a time on what it has seen; the oracle "
+                         "plans the whole tour at once: drop \"oracle\" from methods (or use model = \"prior\")")
 
 
 @dataclass(frozen=True)
@@ -127,6 +147,9 @@ class ClosedLoopGrid:
     output: OutputSection = field(default_factory=OutputSection)
     run: RunSection = field(default_factory=RunSection)
 
+    def __post_init__(self):
+        check_model_source(self.planner, self.visibility)
+
     def plant_sections(self) -> list[tuple[str, PlantSection]]:
         """``(name, [plant] section)`` of every plant of the grid, in order."""
         from leafnbv.scenarios.offline.runner import plant_specs
@@ -141,16 +164,21 @@ class ClosedLoopGrid:
         return out
 
     def missions(self) -> list[tuple[dict, MissionScenario]]:
-        """``(axes, mission)`` for every plant x budget x method of the grid."""
+        """``(axes, mission)`` for every plant x budget x method of the grid; planning on a prior, the plants
+        with no stage ``prior_age`` earlier are left out."""
+        from leafnbv.scenarios.planning_model import has_prior
+
         shared = {f.name: getattr(self, f.name) for f in dataclasses.fields(MissionScenario)
                   if f.name not in ("plant", "planner")}
         g = self.planner
+        common = {f.name: getattr(g, f.name) for f in dataclasses.fields(FlownPlannerSettings)}
         out = []
         for name, plant in self.plant_sections():
+            if not has_prior(g, dataclasses.asdict(plant)):
+                continue
             for b in g.budgets:
                 for m in g.methods:
-                    planner = MissionPlannerSection(window=g.window, scoring=g.scoring,
-                                                    reserve_margin=g.reserve_margin, method=m, budget=b)
+                    planner = MissionPlannerSection(**common, method=m, budget=b)
                     out.append(({"plant": name, "budget": b, "method": m},
                                 MissionScenario(plant=plant, planner=planner, **shared)))
         return out

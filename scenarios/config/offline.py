@@ -43,6 +43,11 @@ class OfflineScenario:
     metrics: MetricsSection = field(default_factory=MetricsSection)
     run: RunSection = field(default_factory=RunSection)
 
+    def __post_init__(self):
+        from leafnbv.scenarios.config.mission import check_model_source
+
+        check_model_source(self.planner, self.visibility, self.planner.methods)
+
 
 def parse_offline(data: dict, src: str = "<scenario>") -> OfflineScenario:
     """A validated :class:`OfflineScenario` from a TOML-shaped dict (without ``kind``)."""

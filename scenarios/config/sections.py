@@ -63,6 +63,15 @@ class PlantSection:
     """Downsampling voxel of the planner's model, metres (0 = none)."""
 
 
+ModelSource = Literal["truth", "prior", "observed"]
+"""What the planner predicts from (:mod:`~leafnbv.scenarios.planning_model`): the current plant's ground truth
+(the paper's assumption), a prior scan of the same plant, or the prior updated with what the mission observed."""
+
+PRIOR_MATCH_RADIUS = 0.02
+"""Metres.  Measured on generated plants (1.5 mm models, stages 3, 7 and 12 of both cultivars): a leaf point of
+stage k lies a median 5-13 mm, at the 75th percentile 8-22 mm, from the same leaf one stage earlier."""
+
+
 @dataclass(frozen=True)
 class PlannerSettings:
     """What every ``[planner]`` section holds, whatever it plans for."""
@@ -71,6 +80,24 @@ class PlannerSettings:
     """Receding-horizon window w."""
     scoring: Scoring = "paper"
     """"paper" (each view against O_t) or "sequential"."""
+    model: ModelSource = "truth"
+    """The cloud the planner predicts visibility on and builds its candidate cylinder from: "truth" (the current
+    plant, the paper's setting), "prior" (an earlier scan of the same plant, placed in the current scene's frame)
+    or "observed" (the prior, with what the mission has reconstructed so far in place of the prior's leaves).
+    The camera, the world and the F1 reference are always the true current plant's."""
+    prior_file: str = ""
+    """The prior as a plant file (any frame: it is registered with ICP unless prior_registration = "none").
+    Empty: a generated plant's own earlier stage (same cultivar, seed and setting), or, for a plant file named
+    like the dataset (A2_20220620_a.xyz), the file of the scan ``prior_age`` dates earlier beside it."""
+    prior_age: Annotated[int, Range(ge=1, le=13, why="stages earlier; the dataset has 14 scan dates")] = 1
+    """How many stages (scan dates) before the current plant the prior was taken; grids leave out the plants
+    with no stage that early."""
+    prior_registration: Literal["auto", "none", "icp"] = "auto"
+    """Placing the prior in the current scene's frame: "none" (pre-aligned), "icp" (Open3D ICP onto the current
+    scene; its residual is reported), "auto" (none for a generated plant's own stages, icp for files)."""
+    prior_match_radius: Annotated[float, positive("metres", le=0.2)] = PRIOR_MATCH_RADIUS
+    """An observed leaf point marks the prior's points of the same leaf (by instance id) within this as seen
+    (prior) or replaces them (observed); points of a leaf the prior lacks match within camera.match_tolerance."""
 
 
 @dataclass(frozen=True)

@@ -55,14 +55,20 @@ class MissionGeometry:
         return float(np.linalg.norm(self.cands.views[b].position - self.cands.views[a].position))
 
 
-def mission_geometry(s: MissionScenario, cloud: PlantCloud) -> MissionGeometry:
-    """The geometry of scenario ``s`` on the full labelled ``cloud`` (metres, world)."""
+def _model(s: MissionScenario, cloud: PlantCloud) -> PlantCloud:
     model = cloud.crop_classes(PLANT_CLASSES)
-    model = model.voxel_downsample(s.plant.voxel) if s.plant.voxel else model
+    return model.voxel_downsample(s.plant.voxel) if s.plant.voxel else model
+
+
+def mission_geometry(s: MissionScenario, cloud: PlantCloud, obstacle_cloud: PlantCloud | None = None) -> MissionGeometry:
+    """The geometry of scenario ``s`` on the full labelled ``cloud`` (metres, world); routing keeps away from
+    ``obstacle_cloud`` instead when given (a planner that plans on a prior, flying near the true plant)."""
+    model = _model(s, cloud)
     cands = quarter_cylinder(*model.bounds(), s.views)
     vehicle = preset(s.vehicle.preset, max_speed=s.vehicle.max_speed, max_accel=s.vehicle.max_accel,
                      max_jerk=s.vehicle.max_jerk)
-    obstacle = Obstacle.from_points(model.points, cands.centre[:2])
+    solid = model if obstacle_cloud is None or obstacle_cloud is cloud else _model(s, obstacle_cloud)
+    obstacle = Obstacle.from_points(solid.points, cands.centre[:2])
     rparams = RoutingParams(clearance=s.routing.clearance)
     wps = tuple(camera_waypoint(v.position, v.forward, vehicle.camera_offset) for v in cands.views)
     routed = routed_distances(np.array([w.position for w in wps]), obstacle, rparams)

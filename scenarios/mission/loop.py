@@ -19,20 +19,18 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from leafnbv.flight.control import GeometricController
 from leafnbv.flight.fly import OK, FlightLog, FlyParams, fly
 from leafnbv.flight.trajectory import Waypoint, plan_leg
 from leafnbv.planner.methods import make_policy
-from leafnbv.planner.policies import PlanningProblem
-from leafnbv.planner.state import ObservationState
 from leafnbv.planner.views import budgets
-from leafnbv.planner.visibility import Frustum, HPRVisibility, RenderedVisibility
 from leafnbv.scenarios.config.mission import MissionScenario
 from leafnbv.scenarios.evaluation.metrics import f1_score
 from leafnbv.scenarios.mission.geometry import MissionGeometry, mission_geometry
+from leafnbv.scenarios.mission.planning import observation_ids, planner_cloud, start_planner, truth_reference
 from leafnbv.scenarios.mission.record import MissionRecord, MissionStatus, Step
+from leafnbv.scenarios.planning_model import PlannerModel, planner_model_of
 from leafnbv.sim.camera import Intrinsics, NoiseModel, render
 from leafnbv.sim.plant.cloud import LEAF, PLANT_CLASSES, TABLE, PlantCloud
 from leafnbv.sim.quadrotor import QuadrotorBody, WindParams
@@ -51,15 +49,6 @@ def intrinsics_of(s: MissionScenario) -> Intrinsics:
     return Intrinsics.from_fov(c.width, c.height, c.hfov_deg, c.vfov_deg, c.near, c.far)
 
 
-def observe(frame, tree: cKDTree, tolerance: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Back-project a frame: world points (K, 3), their leaf labels (K,), and the model indices they match."""
-    pts, leaf = frame.points_world()
-    if len(pts) == 0:
-        return pts, leaf, np.zeros(0, np.int64)
-    d, idx = tree.query(pts, k=1, distance_upper_bound=tolerance)
-    return pts, leaf, np.unique(idx[np.isfinite(d)]).astype(np.int64)
-
-
 def _iou(a: np.ndarray, b: np.ndarray, mask: np.ndarray) -> float:
     sa, sb = set(a[mask[a]].tolist()), set(b[mask[b]].tolist())
     return len(sa & sb) / len(sa | sb) if sa | sb else 1.0
@@ -70,9 +59,11 @@ class Mission:
     """The working parts of one mission, held together while it flies.
 
     ``world`` (the pybullet scene), ``body`` (the vehicle in it), ``controller``,
-    ``intrinsics``, ``noise`` and ``rng`` (the camera), ``tree`` (a KD-tree of
-    the model's points, to match observations), ``state`` (what the planner
-    has observed) and ``sim_t`` (simulation seconds so far).
+    ``intrinsics``, ``noise`` and ``rng`` (the camera), ``planner`` (the
+    planner's model of the plant and what it has observed of it, which
+    observations are matched to), ``truth`` (the true plant's full cloud:
+    the camera's leaf labels index its leaves) and ``sim_t`` (simulation
+    seconds so far).
     """
 
     scenario: MissionScenario
@@ -85,8 +76,8 @@ class Mission:
     intrinsics: Intrinsics
     noise: NoiseModel | None
     rng: np.random.Generator
-    tree: cKDTree
-    state: ObservationState
+    planner: PlannerModel
+    truth: PlantCloud
     sim_t: float = 0.0
 
     def fly(self, legs, settle_after=None) -> FlightLog:
@@ -110,7 +101,7 @@ class Mission:
         with rec.timings.part("rendering"):
             cam = self.body.camera_pose()
             frame = render(self.world, cam, self.intrinsics, self.noise, self.rng, timestamp=self.sim_t)
-        pts, leaf, idx = observe(frame, self.tree, s.camera.match_tolerance)
+        pts, leaf = frame.points_world()
         keep = leaf >= 0
         n = int(keep.sum())
         new = PlantCloud(pts[keep], np.tile([40, 170, 60], (n, 1)), np.full(n, LEAF), leaf[keep])
@@ -118,20 +109,22 @@ class Mission:
             new = PlantCloud(np.vstack([rec.recon.points, new.points]), np.vstack([rec.recon.rgb, new.rgb]),
                              np.r_[rec.recon.class_ids, new.class_ids], np.r_[rec.recon.instance_ids, new.instance_ids])
         rec.recon = new.voxel_downsample(RECON_VOXEL) if len(new) else new
-        before, self.state = self.state, self.state.add(idx)
-        rec.model_observed = np.flatnonzero(self.state.observed)
+        leaf_model = rec.model.leaf_index >= 0
+        iou = _iou(self.planner.predicted[view], self.planner.camera_set(view), leaf_model)  # as chosen
+        with rec.timings.part("planning"):  # an "observed" model is rebuilt and predicted again here
+            new_points = self.planner.observe(pts, observation_ids(self.truth, leaf), rec.sequence + [view])
+        rec.model = self.planner.model
+        rec.model_observed = np.flatnonzero(self.planner.state.observed)
         with rec.timings.part("metrics"):
             f1 = (f1_score(rec.recon.points, rec.reference_points, s.metrics.f1_tolerance).f1
                   if len(rec.reference_points) else None)
-        leaf_model = rec.model.leaf_index >= 0
         step = Step(
             step=len(rec.steps), view=int(view), sim_time_s=self.sim_t, chord_m=chord, planned_m=planned,
             flown_m=log.flown_length, flown_total_m=rec.flown_total, budget_used=rec.flown_total / rec.budget,
             pose_error_m=float(np.linalg.norm(cam[:3, 3] - rec.cands.views[view].position)),
             max_tracking_error_m=float(log.tracking_error.max()) if len(log.t) else 0.0,
-            frame_points=int(len(pts)), new_model_points=int(np.sum(~before.observed[idx] & leaf_model[idx])),
-            coverage=float(np.sum(self.state.observed & leaf_model) / max(1, leaf_model.sum())), f1=f1,
-            hpr_render_iou=_iou(rec.predicted_sets[view], rec.rendered_sets[view], leaf_model))
+            frame_points=int(len(pts)), new_model_points=new_points, coverage=self.planner.coverage, f1=f1,
+            hpr_render_iou=iou)
         rec.steps.append(step)
         rec.frames.append((view, frame))
         rec.sequence.append(int(view))
@@ -157,25 +150,14 @@ class Mission:
                 rec.detail = f"the closed tour flew {over:.3f} m over the budget"
 
 
-def _visibility_sets(s: MissionScenario, model: PlantCloud, cands, renderer: WorldRenderer):
-    """(predicted, rendered): per candidate the model points the planner predicts, and the camera's (noise-free)."""
-    key = model.digest()
-    camera = RenderedVisibility(model.points, renderer, s.visibility.tolerance, plant_key=key)
-    if s.visibility.model == "render":
-        predicted = tuple(camera.visible(v) for v in cands.views)
-        return predicted, predicted
-    k = renderer.intrinsics
-    frustum = Frustum(*k.fov_deg(), k.near, k.far) if s.visibility.frustum else None
-    hpr = HPRVisibility(model.points, s.visibility.radius, frustum, plant_key=key)
-    return tuple(hpr.visible(v) for v in cands.views), tuple(camera.visible(v) for v in cands.views)
-
-
 def run_mission(s: MissionScenario, cloud: PlantCloud, on_step=None, progress: bool = True) -> MissionRecord:
     """Fly one closed-loop mission on the full labelled ``cloud``; ``on_step(record)`` after every capture."""
     t0 = time.perf_counter()
-    geo = mission_geometry(s, cloud)
+    known, rec_info = planner_cloud(s, cloud)  # the planner builds everything from what it knows
+    geo = mission_geometry(s, known, cloud if s.routing.obstacle == "truth" else None)
     model, cands = geo.model, geo.cands
     rec = MissionRecord(s, cloud.name, model, cands, budgets(cands.radius)[s.planner.budget])
+    rec.planner_model = rec_info
     # the paper's cylinder puts some views where a real vehicle's body would be inside the foliage
     body_clear = geo.obstacle.tree.query(np.array([w.position for w in geo.waypoints]), k=1)[0]
     rec.unsafe_views = tuple(int(i) for i in np.flatnonzero(body_clear < s.routing.view_clearance))
@@ -189,14 +171,16 @@ def run_mission(s: MissionScenario, cloud: PlantCloud, on_step=None, progress: b
     with SimWorld() as world:
         world.load_plant(cloud.crop_classes(PLANT_CLASSES + (TABLE,)), progress=progress)
         rec.leaf_meshes = world.plant.leaf_meshes
-        predicted, rendered = _visibility_sets(s, model, cands, WorldRenderer(world, k, model.digest()))
-        seen = np.zeros(len(model), bool)
-        for r in rendered:
-            seen[r] = True
-        rec.reference_points = model.points[seen & (model.leaf_index >= 0)]  # G: what the camera could see
-        rec.predicted_sets, rec.rendered_sets = predicted, rendered
+        # G: what the camera could see of the true plant (from the truth's own cylinder, whatever the model)
+        truth_model = model if s.planner.model == "truth" else planner_model_of(cloud, s.plant.voxel)
+        renderer = WorldRenderer(world, k, truth_model.digest())
+        rec.reference_points = truth_reference(s, truth_model, renderer)
+        rec.truth_model = truth_model
+        planner = start_planner(s, known, model, cands.views, renderer, k)
+        rec.predicted_sets = planner.predicted
+        if planner.source != "observed":  # an observed model changes: its camera sets are taken step by step
+            rec.rendered_sets = tuple(planner.camera_set(i) for i in range(len(cands)))
         cost = geo.routed * (1.0 + s.planner.reserve_margin)
-        problem = PlanningProblem(model.points, model.leaf_index, cands, predicted, rec.budget, dist=cost)
         policy = make_policy(s.planner.method, s.planner.window, s.planner.scoring)
         start = geo.waypoints[cands.start]
         body = QuadrotorBody(world, geo.vehicle, start.position, start.yaw, wind=WindParams(sigma=s.vehicle.wind_sigma),
@@ -204,7 +188,7 @@ def run_mission(s: MissionScenario, cloud: PlantCloud, on_step=None, progress: b
         body.set_gimbal(start.pitch)
         m = Mission(s, geo, rec, world, body, GeometricController(geo.vehicle), FlyParams(), k,
                     NoiseModel(sigma_per_m2=s.camera.sigma_per_m2) if s.camera.noise else None,
-                    np.random.default_rng(s.seed), cKDTree(model.points), problem.initial_state())
+                    np.random.default_rng(s.seed), planner, cloud)
         rec.timings.setup = time.perf_counter() - t0
         # settle at s1 and capture there
         log = m.fly([plan_leg(start, start, geo.limits)])
@@ -215,8 +199,8 @@ def run_mission(s: MissionScenario, cloud: PlantCloud, on_step=None, progress: b
         while rec.status == MissionStatus.RUNNING:
             here = rec.sequence[-1]
             with rec.timings.part("planning"):
-                v = policy.next_view(problem, m.state, here, frozenset(rec.sequence) | blocked,
-                                     rec.budget - rec.flown_total)
+                v = policy.next_view(planner.problem(cands, rec.budget, cost), planner.state, here,
+                                     frozenset(rec.sequence) | blocked, rec.budget - rec.flown_total)
             if v is None:
                 break
             plan = geo.route([here, v])

@@ -68,6 +68,7 @@ def summary(rec, partial: bool) -> dict:
         "f1_sensitivity": f1, "reconstruction_points": int(len(pts)),
         "reference_points": int(len(rec.reference_points)) if rec.reference_points is not None else 0,
         "surface": rec.surface,
+        "planner_model": rec.planner_model,
         "timings_s": asdict(rec.timings),
     })
 
@@ -117,9 +118,16 @@ def _write_products(rec, out: Path) -> None:
         from leafnbv.scenarios.evaluation.metrics import plant_surface_metrics
 
         # reconstruction leaves vs ground-truth leaves of the model: observed model points per leaf
-        observed = np.zeros(len(rec.model), bool)
-        observed[rec.model_observed] = True
-        rec.surface = plant_surface_metrics(rec.model.points, rec.model.leaf_index, observed).to_dict()
+        truth = rec.truth_model if rec.truth_model is not None else rec.model
+        observed = np.zeros(len(truth), bool)
+        if truth is rec.model:
+            observed[rec.model_observed] = True
+        else:  # the planner's model is not the truth: the true points the reconstruction lies on
+            from scipy.spatial import cKDTree
+
+            d, _ = cKDTree(cloud.points).query(truth.points, k=1, distance_upper_bound=s.camera.match_tolerance)
+            observed = np.isfinite(d)
+        rec.surface = plant_surface_metrics(truth.points, truth.leaf_index, observed).to_dict()
     if s.output.meshes and len(cloud):
         from leafnbv.sim.plant.meshing import MeshParams, mesh_leaf_cached, write_obj
 

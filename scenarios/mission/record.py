@@ -92,6 +92,7 @@ class MissionRecord:
     """The :class:`~leafnbv.scenarios.config.mission.MissionScenario`."""
     plant_name: str
     model: PlantCloud
+    """The planner's model cloud (the truth's, the prior's, or the prior with observations in place)."""
     cands: object
     """The :class:`~leafnbv.planner.views.CandidateSet`."""
     budget: float
@@ -129,6 +130,12 @@ class MissionRecord:
     surface: dict | None = None
     unsafe_views: tuple = ()
     """Candidates excluded because the vehicle's body would touch the plant there."""
+    planner_model: dict = field(default_factory=lambda: {"model": "truth"})
+    """What the planner planned on (:mod:`~leafnbv.scenarios.planning_model`): ``model``, and for a prior its
+    name, source, age in stages and registration (ICP fitness and residual)."""
+    truth_model: PlantCloud | None = None
+    """The true plant's model cloud (``model`` is the planner's, which is another cloud unless it plans on the
+    truth); surface metrics score the reconstruction against it."""
 
     @property
     def reconstruction(self) -> tuple[np.ndarray, np.ndarray]:

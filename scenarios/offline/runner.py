@@ -100,6 +100,9 @@ class PreparedPlant:
     reference: np.ndarray
     """(G, 3) float64, metres, world: leaf points visible from some candidate (the F1 reference)."""
     seconds_visibility: float
+    planner: object = None
+    """Planning on a prior: the :class:`~leafnbv.scenarios.offline.planning.PlannerSide` (the model, candidates
+    and visibility above stay the truth's: they give G and score the tour)."""
 
 
 def prepare_plant(spec: dict, s: OfflineScenario) -> PreparedPlant:
@@ -112,25 +115,37 @@ def prepare_plant(spec: dict, s: OfflineScenario) -> PreparedPlant:
     for v in visible:
         seen_any[v] = True
     reference = model.points[seen_any & (model.leaf_index >= 0)]
-    return PreparedPlant(model, cands, visible, reference, time.perf_counter() - t0)
+    side = None
+    if s.planner.model != "truth":
+        from leafnbv.scenarios.offline.planning import prepare_side
+
+        side = prepare_side(spec, s, cloud, model, visible_sets)
+    return PreparedPlant(model, cands, visible, reference, time.perf_counter() - t0, side)
 
 
 def run_method(spec: dict, s: OfflineScenario, pp: PreparedPlant, bname: str, method: str) -> dict:
     """One (plant, budget, method) run on a prepared plant: the result row (plain values)."""
     model, leaf = pp.model, pp.model.leaf_index >= 0
-    bval = budgets(pp.cands.radius)[bname]
-    problem = PlanningProblem(model.points, model.leaf_index, pp.cands, pp.visible, bval)
+    bval = budgets((pp.planner or pp).cands.radius)[bname]  # the planner's cylinder
     t1 = time.perf_counter()
     oracle = None
-    if method == "oracle":
-        # the heuristics' tours guard against a time limit that ends on a poor incumbent
-        heur = tuple(plan(problem, make_policy(m, s.planner.window, s.planner.scoring)).sequence for m in POLICY_METHODS)
-        result, info = solve_oracle(problem, time_limit=s.planner.oracle_time_limit, incumbents=heur)
-        oracle = asdict(info)
+    if pp.planner is not None:  # planned on a prior (and what was seen), scored on the truth
+        from leafnbv.scenarios.offline.planning import plan_on_side
+
+        sequence, length, seen, oracle = plan_on_side(pp.planner, s, model, bval, method)
     else:
-        result = plan(problem, make_policy(method, s.planner.window, s.planner.scoring))
+        problem = PlanningProblem(model.points, model.leaf_index, pp.cands, pp.visible, bval)
+        if method == "oracle":
+            # the heuristics' tours guard against a time limit that ends on a poor incumbent
+            heur = tuple(plan(problem, make_policy(m, s.planner.window, s.planner.scoring)).sequence
+                         for m in POLICY_METHODS)
+            result, info = solve_oracle(problem, time_limit=s.planner.oracle_time_limit, incumbents=heur)
+            oracle = asdict(info)
+        else:
+            result = plan(problem, make_policy(method, s.planner.window, s.planner.scoring))
+        sequence, length, seen = result.sequence, result.tour_length, result.state.observed
     t_plan = time.perf_counter() - t1
-    observed = result.state.observed & leaf
+    observed = seen & leaf
     recon = model.points[observed]
     tol = s.metrics.f1_tolerance
     scores = f1_sensitivity(recon, pp.reference, sorted(set(F1_SENSITIVITY) | {tol}))
@@ -139,15 +154,17 @@ def run_method(spec: dict, s: OfflineScenario, pp: PreparedPlant, bname: str, me
     row = {
         "plant": spec["name"], "cultivar": spec.get("cultivar"), "stage": spec.get("stage"),
         "budget": bname, "budget_m": bval, "method": method,
-        "sequence": list(result.sequence), "views": len(result.sequence),
-        "tour_length_m": result.tour_length, "budget_used": result.budget_used,
+        "sequence": list(sequence), "views": len(sequence),
+        "tour_length_m": length, "budget_used": length / bval if bval > 0 else 0.0,
         "covered_leaf_points": int(observed.sum()), "reference_points": int(len(pp.reference)),
         "model_points": int(len(model)), "f1": main.f1, "precision": main.precision, "recall": main.recall,
         "f1_tolerance_m": s.metrics.f1_tolerance, "f1_sensitivity": f1, "oracle": oracle,
         "seconds_plan": t_plan, "seconds_visibility_plant": pp.seconds_visibility,
     }
+    if pp.planner is not None:
+        row["planner_model"] = pp.planner.info
     if s.metrics.surface:
         from leafnbv.scenarios.evaluation.metrics import plant_surface_metrics
 
-        row["surface"] = plant_surface_metrics(model.points, model.leaf_index, result.state.observed).to_dict()
+        row["surface"] = plant_surface_metrics(model.points, model.leaf_index, seen).to_dict()
     return row

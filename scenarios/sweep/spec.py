@@ -90,16 +90,32 @@ def file_digest(path) -> str:
 
 def _identity(config: dict) -> dict:
     """What a run's id is computed from: its config, with a plant file's path replaced by the file's
-    content (the same plant under another path is the same run; an edited file is a new one) and the
-    generator settings a file plant does not use left out."""
+    content (the same plant under another path is the same run; an edited file is a new one), the
+    generator settings a file plant does not use left out, a generated plant marked with the generator's
+    version, a prior file counted by its content, and the prior's settings left out when the planner plans
+    on the truth (they change nothing then)."""
+    from leafnbv.scenarios.planning_model import PRIOR_KEYS
+    from leafnbv.sim.plant.generator import GENERATOR_VERSION
+
     c = json.loads(json.dumps(config))
     if "plant" in c and "file" in c["plant"]:  # offline
         c["plant"] = {"name": c["plant"]["name"], "sha256": file_digest(c["plant"]["file"])}
         for k in ("seed", "setting"):  # a run's config, or a prepared plant's key
             c.get("scenario", c)["plants"].pop(k, None)
+    elif "plant" in c:
+        c["plant"]["generator"] = GENERATOR_VERSION
     plant = c.get("scenario", {}).get("plant")
     if plant and plant.get("file"):  # mission
         c["scenario"]["plant"] = {"sha256": file_digest(plant["file"]), "voxel": plant["voxel"]}
+    elif plant:
+        plant["generator"] = GENERATOR_VERSION
+    planner = c.get("scenario", c).get("planner")
+    if planner is not None and "model" in planner:
+        if planner["model"] == "truth":  # the ids runs had before there were model sources
+            for k in PRIOR_KEYS:
+                planner.pop(k, None)
+        elif planner.get("prior_file"):
+            planner["prior_file"] = {"sha256": file_digest(planner["prior_file"])}
     return c
 
 
@@ -131,14 +147,19 @@ def _set_key(data: dict, key: str, value, where: str) -> dict:
 def _offline_runs(data: dict, src: str, axes: dict) -> list[RunSpec]:
     from leafnbv.scenarios.offline.runner import plant_specs
 
+    from leafnbv.scenarios.planning_model import has_prior
+
     s = parse_offline(data, src)
     out = []
     for spec in plant_specs(s.plants):
         if "file" in spec:
             spec = {**spec, "file": str(Path(spec["file"]).resolve())}  # workers may start elsewhere
+        if not has_prior(s.planner, spec):
+            continue  # planning on a prior: no stage prior_age earlier
+        planner = _with_prior_file(s.planner, spec)
         for b in (b for b in BUDGET_NAMES if b in s.planner.budgets):
             for m in s.planner.methods:
-                narrowed = dataclasses.replace(s, planner=dataclasses.replace(s.planner, budgets=(b,), methods=(m,)),
+                narrowed = dataclasses.replace(s, planner=dataclasses.replace(planner, budgets=(b,), methods=(m,)),
                                                run=dataclasses.replace(s.run, workers=1))
                 scenario = plain(narrowed)
                 # the plant is the spec below; the plant list the base scenario held is not part of this run
@@ -151,14 +172,33 @@ def _offline_runs(data: dict, src: str, axes: dict) -> list[RunSpec]:
 
 
 def prepare_key(config: dict) -> dict:
-    """What an offline run's prepared plant depends on: the plant, its model, the candidates, the visibility."""
+    """What an offline run's prepared plant depends on: the plant, its model, the candidates, the visibility,
+    and what the planner plans on (``planner.model`` and its prior; only with a model other than the truth,
+    so that truth runs keep the keys they had)."""
+    from leafnbv.scenarios.planning_model import PRIOR_KEYS
+
     sc = config["scenario"]
-    return {"plant": config["plant"], **{k: sc[k] for k in ("plants", "views", "visibility")}}
+    key = {"plant": config["plant"], **{k: sc[k] for k in ("plants", "views", "visibility")}}
+    if sc["planner"].get("model", "truth") != "truth":
+        key["planner"] = {k: sc["planner"][k] for k in PRIOR_KEYS}
+    return key
+
+
+def _with_prior_file(planner, plant: dict):
+    """``planner`` with its prior file named absolutely (a plant file's dataset sibling named explicitly), so
+    that the run's id counts the prior's content and workers elsewhere find it."""
+    from leafnbv.scenarios.planning_model import prior_source
+
+    src = prior_source(planner, plant)
+    if src is None or "file" not in src:
+        return planner
+    return dataclasses.replace(planner, prior_file=src["file"])
 
 
 def _mission_run(s: MissionScenario, axes: dict) -> RunSpec:
     if s.plant.file:
         s = dataclasses.replace(s, plant=dataclasses.replace(s.plant, file=str(resolve_plant_file(s.plant.file))))
+    s = dataclasses.replace(s, planner=_with_prior_file(s.planner, dataclasses.asdict(s.plant)))
     config = {"kind": "mission", "scenario": plain(s)}
     name = Path(s.plant.file).stem if s.plant.file else (
         stage_name(s.plant.cultivar, s.plant.stage) + ("" if s.plant.setting == "pot" else f"_{s.plant.setting}"))

@@ -30,6 +30,8 @@ def _prepared(key: str):
     from leafnbv.scenarios.offline.runner import prepare_plant
 
     k = json.loads(key)
+    if "planner" in k:  # a prepared plant does not depend on the method: any one that every model source allows
+        k["planner"] = {**k["planner"], "methods": ["attention"]}
     return prepare_plant(k.pop("plant"), parse_offline(k, "<sweep run>"))
 
 

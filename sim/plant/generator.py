@@ -63,6 +63,10 @@ CULTIVARS = {
 }
 
 
+GENERATOR_VERSION = 2
+"""Raised whenever the same arguments give another plant (sweeps name generated plants' runs by it).
+2: one seed is one plant that grows through the stages."""
+
 GROUND_CLEARANCE = 0.003
 """Metres above the table or soil (z = 0) below which no plant point lies: a drooping leaf rests on it."""
 

@@ -1,0 +1,101 @@
+"""Offline runs that plan on a prior (``planner.model = "prior"``) or on the prior plus what was seen ("observed").
+
+The paper's offline setting with the planner's knowledge swapped
+(:mod:`leafnbv.scenarios.planning_model` holds the rules): the candidates,
+budget and predicted visibility come from the prior's model; a tour is then
+"flown" on the true plant, each view observing the true model points the
+visibility model finds from there, and scored against the truth's own G.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from leafnbv.planner.methods import POLICY_METHODS, make_policy
+from leafnbv.planner.oracle import solve_oracle
+from leafnbv.planner.policies import PlanningProblem, plan
+from leafnbv.planner.views import quarter_cylinder, tour_cost
+from leafnbv.planner.visibility import Frustum, HPRVisibility
+from leafnbv.scenarios.config.offline import OfflineScenario
+from leafnbv.scenarios.planning_model import (UNKNOWN_LEAF_TOLERANCE, MatchSettings, PlannerModel, leaf_ids,
+                                              load_prior, planner_model_of, prior_source)
+from leafnbv.sim.plant.cloud import PlantCloud
+
+
+@dataclass(frozen=True)
+class PlannerSide:
+    """What an offline planner that does not plan on the truth knows, and what its views see of the truth."""
+
+    model: PlantCloud
+    """The prior's planner model (plant classes, voxel-downsampled), metres, world."""
+    cands: object
+    """:class:`planner.views.CandidateSet` built from ``model``."""
+    predicted: tuple
+    """Per candidate, (K,) int64 indices into ``model`` the visibility model predicts."""
+    seen: tuple
+    """Per candidate, (K,) int64 indices into the truth's model that a view there sees."""
+    info: dict
+    """``model``, ``prior``, ``prior_age``, ``registration`` for the result row."""
+
+
+def prepare_side(spec: dict, s: OfflineScenario, cloud: PlantCloud, truth_model: PlantCloud, visible_sets) -> PlannerSide:
+    """The prior of plant ``spec`` placed in ``cloud``'s frame, its candidates and predictions, and what each
+    candidate sees of ``truth_model``; ``visible_sets(cloud, model, cands, s)`` is the runner's visibility."""
+    prior, info = load_prior(prior_source(s.planner, spec), cloud)
+    model = planner_model_of(prior, s.plants.voxel)
+    cands = quarter_cylinder(*model.bounds(), s.views)
+    predicted = visible_sets(prior, model, cands, s)
+    seen = visible_sets(cloud, truth_model, cands, s)
+    return PlannerSide(model, cands, predicted, seen, {"model": s.planner.model, **info})
+
+
+def plan_on_side(side: PlannerSide, s: OfflineScenario, truth_model: PlantCloud, budget: float, method: str):
+    """``(sequence, tour_length, observed, oracle_info)``: the tour planned on the planner's knowledge, and the
+    (N,) bool mask of ``truth_model`` points its views saw."""
+    oracle = None
+    if s.planner.model == "prior":
+        problem = PlanningProblem(side.model.points, side.model.leaf_index, side.cands, side.predicted, budget)
+        if method == "oracle":
+            heur = tuple(plan(problem, make_policy(m, s.planner.window, s.planner.scoring)).sequence
+                         for m in POLICY_METHODS)
+            result, info = solve_oracle(problem, time_limit=s.planner.oracle_time_limit, incumbents=heur)
+            oracle = asdict(info)
+        else:
+            result = plan(problem, make_policy(method, s.planner.window, s.planner.scoring))
+        sequence, length = result.sequence, result.tour_length
+    else:
+        sequence, length = _plan_observed(side, s, truth_model, budget, method)
+    observed = np.zeros(len(truth_model), bool)
+    for v in sequence:
+        observed[side.seen[v]] = True
+    return tuple(sequence), length, observed, oracle
+
+
+def _plan_observed(side: PlannerSide, s: OfflineScenario, truth_model: PlantCloud, budget: float, method: str):
+    """Greedy or receding horizon view by view, the planner's model rebuilt from what each view saw."""
+    frustum = Frustum() if s.visibility.frustum else None
+
+    def predict(model, views):
+        vis = HPRVisibility(model.points, s.visibility.radius, frustum, cache_dir=False, plant_key=model.digest())
+        return [vis.visible(v) for v in views]
+
+    match = MatchSettings(UNKNOWN_LEAF_TOLERANCE, s.planner.prior_match_radius, s.plants.voxel)
+    belief = PlannerModel("observed", side.model, side.cands.views, predict, match)
+    ids = leaf_ids(truth_model)
+    policy = make_policy(method, s.planner.window, s.planner.scoring)
+    s1 = side.cands.start
+    seq, spent = [s1], 0.0
+    belief.observe(truth_model.points[side.seen[s1]], ids[side.seen[s1]], seq)
+    problem = belief.problem(side.cands, budget, None)
+    while True:
+        current = seq[-1]
+        v = policy.next_view(problem, belief.state, current, frozenset(seq), budget - spent)
+        if v is None:
+            break
+        spent += problem.dist[current, v]
+        seq.append(int(v))
+        belief.observe(truth_model.points[side.seen[v]], ids[side.seen[v]], seq)
+        problem = belief.problem(side.cands, budget, problem.dist)
+    return seq, tour_cost(problem.dist, seq)

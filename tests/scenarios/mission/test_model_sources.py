@@ -1,0 +1,122 @@
+"""Missions planned without the ground truth: on last week's scan, on it plus what was seen, on a prior file."""
+
+import json
+
+import numpy as np
+import pytest
+
+from leafnbv import SCENARIOS_DIR
+from leafnbv.scenarios.cli.main import main
+from leafnbv.scenarios.cli.plant_jobs import BUNDLED_PLANT
+from leafnbv.scenarios.config import load_scenario
+from leafnbv.scenarios.mission.loop import run_mission
+from leafnbv.scenarios.mission.run import load_cloud
+from leafnbv.scenarios.sweep.driver import run_grid
+from leafnbv.scenarios.sweep.spec import load_sweep
+from leafnbv.sim.plant.generator import generate_plant
+from leafnbv.sim.plant.io import write_xyz
+from leafnbv.sim.plant.registration import transform_cloud
+
+REDUCED = ["views.n_rows=3", "camera.width=160", "camera.height=90", 'planner.budget="B1"', "output.meshes=false",
+           "output.rrd=false", "output.figure=false", "plant.voxel=0.003"]
+GENERATED = ['plant.file=""', 'plant.cultivar="B"', "plant.stage=2"]
+
+
+@pytest.fixture(scope="module")
+def three_missions():
+    """The same generated plant (B, stage 2) planned on the truth, on stage 1, and on stage 1 plus observations."""
+    out = {}
+    for model in ("truth", "prior", "observed"):
+        _, s = load_scenario("demo", REDUCED + GENERATED + [f'planner.model="{model}"'])
+        out[model] = run_mission(s, load_cloud(s.plant), progress=False)
+    return out
+
+
+def test_prior_and_observed_missions_complete_and_say_what_they_planned_on(three_missions):
+    for model, rec in three_missions.items():
+        assert rec.status.value == "COMPLETED", (model, rec.detail)
+        assert rec.flown_tour <= rec.budget + 1e-9 and len(rec.sequence) >= 2
+        assert rec.planner_model["model"] == model
+    prior = three_missions["prior"]
+    assert prior.planner_model["prior"] == "B1_20220513_a" and prior.planner_model["prior_age"] == 1
+    assert prior.planner_model["registration"] == {"method": "none"}  # a generated plant's stages share a frame
+    # the planner only knows the prior: its model, cylinder and budget are the younger plant's
+    truth = three_missions["truth"]
+    assert prior.model.digest() != truth.model.digest() and prior.budget < truth.budget
+    leaf_points = lambda rec: int(np.sum(rec.model.leaf_index >= 0))  # noqa: E731
+    assert leaf_points(prior) < 0.85 * leaf_points(truth)  # B grows from 383 to 583 cm^2 of leaf in a week
+    # an observed model holds the points the mission observed (observed) and the prior's rest (not observed)
+    obs = three_missions["observed"]
+    n = len(obs.model_observed)
+    assert 0 < n < len(obs.model) and obs.steps[-1].coverage > 0
+    assert np.array_equal(obs.model_observed, np.arange(n))  # the observed block comes first
+
+
+def test_the_f1_reference_is_the_truths_whatever_the_model(three_missions):
+    ref = three_missions["truth"].reference_points
+    for model in ("prior", "observed"):
+        np.testing.assert_array_equal(three_missions[model].reference_points, ref)
+    # and the reconstruction is what the camera saw of the true plant: every point lies on its leaves
+    from scipy.spatial import cKDTree
+
+    true_leaves = load_cloud(load_scenario("demo", GENERATED)[1].plant)
+    tree = cKDTree(true_leaves.points[true_leaves.leaf_index >= 0])
+    for rec in three_missions.values():
+        assert np.percentile(tree.query(rec.recon.points)[0], 95) < 0.004
+
+
+def test_a_mission_on_last_weeks_scan_runs_from_the_cli(tmp_path, capsys):
+    """On a prior file, here last week's scan of the bundled plant moved 2 cm: ICP places it, the summary
+    reports the residual."""
+    prior = generate_plant("A", 6, 0).cloud.voxel_downsample(0.002)
+    moved = np.eye(4)
+    moved[:3, 3] = (0.02, -0.01, 0.0)
+    path = write_xyz(transform_cloud(prior, moved), tmp_path / "last_week.xyz")
+    args = ["--json", "run", str(SCENARIOS_DIR / "demo.toml"), "--out", str(tmp_path / "run"), "--no-rrd"]
+    for ov in REDUCED + ['planner.model="prior"', f'planner.prior_file="{path}"']:
+        args += ["--set", ov]
+    assert main(args) == 0
+    s = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert '"registration"' in capsys.readouterr().out  # the printed summary says it too
+    assert s["status"] == "COMPLETED" and s["planner_model"]["prior"] == "last_week"
+    reg = s["planner_model"]["registration"]
+    assert reg["method"] == "icp" and 0.0005 < reg["rmse_m"] < 0.006 and reg["fitness"] > 0.5
+    assert np.allclose(reg["translation_m"], [-0.02, 0.01, 0.0], atol=0.004)
+
+
+def test_a_prior_file_counts_by_its_content_in_the_run_id(tmp_path):
+    a, b = tmp_path / "a.xyz", tmp_path / "b.xyz"
+    write_xyz(generate_plant("A", 6, 0).cloud.voxel_downsample(0.006), a)
+    b.write_bytes(a.read_bytes())
+    mission = SCENARIOS_DIR / "demo.toml"
+
+    def run_id(*extra):
+        (r,) = load_sweep(mission, ['planner.model="prior"', *extra]).runs
+        return r.id
+
+    same = run_id(f'planner.prior_file="{a}"')
+    assert run_id(f'planner.prior_file="{b}"') == same  # the same scan under another name: the same run
+    b.write_text(b.read_text().replace("\n", " \n", 1))  # an edited header: other bytes, another run
+    assert run_id(f'planner.prior_file="{b}"') != same
+    # planning on the truth, the prior's settings change nothing: one run
+    (t1,) = load_sweep(mission, ["planner.prior_age=1"]).runs
+    (t2,) = load_sweep(mission, ["planner.prior_age=3", f'planner.prior_file="{a}"']).runs
+    assert t1.id == t2.id
+
+
+def test_the_model_sources_preset_expands_and_an_offline_grid_plans_on_a_prior(tmp_path):
+    sw = load_sweep(SCENARIOS_DIR / "sweeps" / "model_sources.toml")
+    assert len(sw.runs) == 1134 and sw.duplicates == 234  # truth runs do not depend on prior_age
+    small = ['plants.cultivars=["B"]', "plants.stages=[3]", "plants.voxel=0.004", 'planner.budgets=["B1"]',
+             'planner.methods=["cig"]', "run.workers=1"]
+    rows = {}
+    for model in ("truth", "prior", "observed"):
+        r = run_grid(SCENARIOS_DIR / "paper_offline.toml", tmp_path / model, small + [f'planner.model="{model}"'],
+                     progress=False)
+        assert r["done"] == 1
+        rows[model] = json.loads(next((tmp_path / model / "runs").glob("*/result.json")).read_text())["result"]
+    for model in ("prior", "observed"):
+        row = rows[model]
+        assert row["planner_model"]["prior"] == "B1_20220520_a" and 0 < row["f1"] <= 1
+        assert row["tour_length_m"] <= row["budget_m"] + 1e-9 < rows["truth"]["budget_m"]  # the prior's cylinder
+        assert row["reference_points"] == rows["truth"]["reference_points"]  # G is the truth's
