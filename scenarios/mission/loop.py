@@ -6,8 +6,10 @@
 2. Collision-safe Ruckig legs are planned and flown in pybullet.
 3. At the pose actually reached the depth camera renders a frame (noise on).
 4. Its points, labelled per leaf by segmentation, are the observation: they
-   go into the reconstruction as they are, and, matched to the model cloud
-   (KD-tree within a tolerance), update the planner's state.
+   go into the reconstruction as they are, and, matched to the planner's
+   model (:class:`~leafnbv.scenarios.planning_model.PlannerModel`: the truth,
+   a prior scan, or the prior with what was observed), update the planner's
+   state.
 5. The flown length is charged.  When nothing is affordable the vehicle flies
    home to s1 and descends to land.  A collision or other flight failure ends
    the mission with its status, keeping what was observed.

@@ -84,34 +84,50 @@ def _mean(values) -> float:
     return float(np.mean(v)) if v else float("nan")
 
 
+def flew(row) -> bool:
+    """Whether a mission flew at all (a start view too close to the plant ends it before take-off)."""
+    return row["status"] != "UNSAFE_START"
+
+
+def _losses(pairs, source, select=lambda key: True):
+    """Paired losses F1(truth) - F1(source) over missions that both flew, and how many of ``source``'s did not."""
+    loss, grounded = [], 0
+    for key, p in pairs.items():
+        if not select(key) or source not in p or "truth" not in p:
+            continue
+        if not flew(p[source]):
+            grounded += 1
+        elif flew(p["truth"]):
+            loss.append(p["truth"]["f1"] - p[source]["f1"])
+    return loss, grounded
+
+
 def loss_table(rows) -> str:
-    """Markdown: per budget and method, mean F1 (%) with each source and its paired loss against the truth."""
-    sources = _sources(rows)
-    others = [s for s in sources if s != "truth"]
+    """Markdown: per budget, method and source, mean F1 (%) of the missions that flew, the truth's on the same
+    plants, and the paired loss; missions that could not start are counted, not scored."""
     pairs = _paired(rows)
-    head = ("| budget | method | missions | F1 truth | " + " | ".join(f"F1 {s} | loss {s}" for s in others)
-            + " | completed |")
-    lines = [head, "|" + "---|" * (4 + 2 * len(others) + 1)]
+    lines = ["| budget | method | source | missions | did not start | F1 | F1 truth, same plants | loss | loss min / max |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for b in sorted({r["budget"] for r in rows}):
         for m in METHODS:
-            cells = [p for (pl, bb, mm), p in pairs.items() if bb == b and mm == m]
-            if not cells:
-                continue
-            truth = [p["truth"]["f1"] for p in cells if "truth" in p]
-            parts = []
-            for s in others:
-                f1 = [p[s]["f1"] for p in cells if s in p]
-                loss = [p["truth"]["f1"] - p[s]["f1"] for p in cells if s in p and "truth" in p]
-                parts.append(f"{_fmt(100 * _mean(f1))} | {_fmt(100 * _mean(loss), True)}")
-            runs = [r for p in cells for r in p.values()]
-            done = sum(r["status"] == "COMPLETED" for r in runs)
-            lines.append(f"| {b} | {METHOD_LABEL[m]} | {len(runs)} | {_fmt(100 * _mean(truth))} | "
-                         + " | ".join(parts) + f" | {done} of {len(runs)} |")
+            for src in _sources(rows):
+                cells = [p for (_, bb, mm), p in pairs.items() if bb == b and mm == m and src in p]
+                if not cells:
+                    continue
+                both = [p for p in cells if "truth" in p and flew(p[src]) and flew(p["truth"])]
+                grounded = sum(not flew(p[src]) for p in cells)
+                f1 = _mean(p[src]["f1"] for p in cells if flew(p[src]))
+                loss = [p["truth"]["f1"] - p[src]["f1"] for p in both]
+                rng = f"{_fmt(100 * min(loss), True)} / {_fmt(100 * max(loss), True)}" if loss and src != "truth" else "–"
+                lines.append(f"| {b} | {METHOD_LABEL[m]} | {src} | {len(cells)} | {grounded} | {_fmt(100 * f1)} | "
+                             f"{_fmt(100 * _mean(p['truth']['f1'] for p in both))} | "
+                             f"{_fmt(100 * _mean(loss), True) if src != 'truth' else '–'} | {rng} |")
     return "\n".join(lines) + "\n"
 
 
 def stage_table(rows) -> str:
-    """Markdown: F1 points lost against the truth per stage (mean over methods and cultivars), per budget."""
+    """Markdown: F1 points lost against the truth per stage (mean over methods and cultivars, missions that
+    flew), per budget; "no start" where none of a source's missions could start."""
     others = [s for s in _sources(rows) if s != "truth"]
     pairs = _paired(rows)
     budgets = sorted({r["budget"] for r in rows})
@@ -122,30 +138,30 @@ def stage_table(rows) -> str:
         cells = []
         for b in budgets:
             for s in others:
-                loss = [p["truth"]["f1"] - p[s]["f1"] for (pl, bb, _), p in pairs.items()
-                        if bb == b and stage_of.get(pl) == k and s in p and "truth" in p]
-                cells.append(_fmt(100 * _mean(loss), True))
+                loss, grounded = _losses(pairs, s, lambda key: key[1] == b and stage_of.get(key[0]) == k)
+                cell = _fmt(100 * _mean(loss), True) if loss else ("no start" if grounded else "–")
+                cells.append(cell + (f" ({grounded} did not start)" if loss and grounded else ""))
         lines.append(f"| {k} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
 def advantage_table(rows) -> str:
-    """Markdown: does RH-CIG stay ahead?  Per source and budget, mean F1 of each method and RH-CIG's margin
-    over the better greedy method, and on how many plants RH-CIG is best (ties included)."""
+    """Markdown: does RH-CIG stay ahead?  Per source and budget, over the plants where every method flew: mean
+    F1 of each method, RH-CIG's margin over the better greedy method, and on how many plants it is best."""
     pairs = _paired(rows)
-    lines = ["| source | budget | attention | CIG | RH-CIG | RH-CIG - best greedy | RH-CIG best on |",
-             "|---|---|---|---|---|---|---|"]
+    lines = ["| source | budget | plants | attention | CIG | RH-CIG | RH-CIG - best greedy | RH-CIG best on |",
+             "|---|---|---|---|---|---|---|---|"]
     for s in _sources(rows):
         for b in sorted({r["budget"] for r in rows}):
             plants = sorted({pl for (pl, bb, _), p in pairs.items() if bb == b and s in p})
-            by = {m: {pl: pairs[(pl, b, m)][s]["f1"] for pl in plants if s in pairs.get((pl, b, m), {})}
-                  for m in METHODS}
-            full = [pl for pl in plants if all(pl in by[m] for m in METHODS)]
+            by = {m: {pl: pairs[(pl, b, m)][s] for pl in plants if s in pairs.get((pl, b, m), {})} for m in METHODS}
+            full = [pl for pl in plants if all(pl in by[m] and flew(by[m][pl]) for m in METHODS)]
             if not full:
                 continue
-            margin = [by["rh-cig"][pl] - max(by["attention"][pl], by["cig"][pl]) for pl in full]
-            best = sum(by["rh-cig"][pl] >= max(by["attention"][pl], by["cig"][pl]) - 1e-12 for pl in full)
-            lines.append(f"| {s} | {b} | " + " | ".join(_fmt(100 * _mean(by[m][pl] for pl in full)) for m in METHODS)
+            f1 = {m: {pl: by[m][pl]["f1"] for pl in full} for m in METHODS}
+            margin = [f1["rh-cig"][pl] - max(f1["attention"][pl], f1["cig"][pl]) for pl in full]
+            best = sum(f1["rh-cig"][pl] >= max(f1["attention"][pl], f1["cig"][pl]) - 1e-12 for pl in full)
+            lines.append(f"| {s} | {b} | {len(full)} | " + " | ".join(_fmt(100 * _mean(f1[m].values())) for m in METHODS)
                          + f" | {_fmt(100 * _mean(margin), True)} | {best} of {len(full)} |")
     return "\n".join(lines) + "\n"
 
@@ -166,17 +182,21 @@ def figure_loss(rows, path) -> Path:
         for s in others:
             by_stage = defaultdict(list)
             for (pl, bb, _), p in pairs.items():
-                if bb == b and s in p and "truth" in p and stage_of.get(pl) is not None:
+                if (bb == b and s in p and "truth" in p and stage_of.get(pl) is not None and flew(p[s])
+                        and flew(p["truth"])):
                     by_stage[stage_of[pl]].append(100 * (p["truth"]["f1"] - p[s]["f1"]))
             if by_stage:
                 st = sorted(by_stage)
+                age = s.split()[-1]
                 ax.plot(st, [np.mean(by_stage[k]) for k in st], marker="o", ms=3, label=s,
-                        ls="--" if s.startswith("observed") else "-")
+                        ls="--" if s.startswith("observed") else "-",
+                        c={"k-1": "tab:blue", "k-2": "tab:orange"}.get(age, "tab:green"))
         ax.axhline(0.0, c="0.5", lw=0.8)
-        ax.set_title(f"budget {b}: mean over methods")
+        ax.set_title(f"budget {b}")
         ax.set_xlabel("growth stage")
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel("F1 lost against truth (points)")
+    fig.suptitle("mean over methods and cultivars, missions that flew", fontsize=9)
     if axes[0][-1].get_legend_handles_labels()[0]:
         axes[0][-1].legend(fontsize=8)
     fig.tight_layout()
@@ -200,10 +220,12 @@ def report_markdown(rows, figure_name: str, label: str = "", wall: str = "") -> 
         "planned on the truth, on the same generated plant one or two stages earlier (prior k-1, k-2), or on that "
         "prior with its leaves replaced by what the mission observed (observed). The camera, the world, routing "
         "and G are the true plant's; candidates and budgets come from what the planner knows (the prior's "
-        "cylinder). Loss = F1(truth) - F1(source), paired by plant, budget and method, in F1 points."
+        "cylinder). Loss = F1(truth) - F1(source), paired by plant, budget and method, in F1 points, over the "
+        "missions that flew: a mission whose start view lies within routing.view_clearance of the true plant does "
+        "not start (UNSAFE_START) and is counted apart."
         + (f" {wall}" if wall else ""), "",
         f"![F1 lost against truth]({figure_name})", "",
-        "### Mean F1 (%) and loss per budget and method", "", loss_table(rows),
+        "### F1 (%) and loss per budget, method and source", "", loss_table(rows),
         "### F1 points lost per stage (mean over methods)", "", stage_table(rows),
         "### Does RH-CIG stay ahead?", "", advantage_table(rows),
     ])

@@ -8,8 +8,10 @@ every stage are exactly those of :mod:`~leafnbv.sim.plant.stages`:
   a trifoliate leaf (class 1, same id), grows to its mature size over a few
   stages, spreads (its petiole lowers) as it ages, and senesces: old leaves
   first, at the latest :data:`LEAF_LIFE` stages after unfolding, earlier when
-  the published count drops.  Leaves that emerged and unfolded between two
-  scans appear directly as young class-1 leaves;
+  the published count drops or when the leaves would hold clearly more area
+  than the stage's figure (:data:`TURNOVER`: an old leaf goes, a young one
+  comes).  Leaves that emerged and unfolded between two scans appear
+  directly as young class-1 leaves;
 * a flower (class 4) sets fruit and becomes a berry (class 3, same id) after
   :data:`FLOWER_STAGES`; berries are picked after :data:`BERRY_STAGES`;
   flowers that do not set wither.

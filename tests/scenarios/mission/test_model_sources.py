@@ -7,7 +7,6 @@ import pytest
 
 from leafnbv import SCENARIOS_DIR
 from leafnbv.scenarios.cli.main import main
-from leafnbv.scenarios.cli.plant_jobs import BUNDLED_PLANT
 from leafnbv.scenarios.config import load_scenario
 from leafnbv.scenarios.mission.loop import run_mission
 from leafnbv.scenarios.mission.run import load_cloud
@@ -19,15 +18,23 @@ from leafnbv.sim.plant.registration import transform_cloud
 
 REDUCED = ["views.n_rows=3", "camera.width=160", "camera.height=90", 'planner.budget="B1"', "output.meshes=false",
            "output.rrd=false", "output.figure=false", "plant.voxel=0.003"]
-GENERATED = ['plant.file=""', 'plant.cultivar="B"', "plant.stage=2"]
 
 
 @pytest.fixture(scope="module")
-def three_missions():
-    """The same generated plant (B, stage 2) planned on the truth, on stage 1, and on stage 1 plus observations."""
+def last_week(tmp_path_factory):
+    """The bundled plant's scan one stage earlier (generated A, stage 6, seed 0: the bundled plant is its stage
+    7), in the same frame, as a file."""
+    path = tmp_path_factory.mktemp("prior") / "A2_20220616_a.xyz"
+    return write_xyz(generate_plant("A", 6, 0).cloud.voxel_downsample(0.002), path)
+
+
+@pytest.fixture(scope="module")
+def three_missions(last_week):
+    """The bundled plant planned on the truth, on last week's scan, and on last week's scan plus observations."""
     out = {}
     for model in ("truth", "prior", "observed"):
-        _, s = load_scenario("demo", REDUCED + GENERATED + [f'planner.model="{model}"'])
+        prior = [f'planner.prior_file="{last_week}"', 'planner.prior_registration="none"']
+        _, s = load_scenario("demo", REDUCED + [f'planner.model="{model}"'] + prior)
         out[model] = run_mission(s, load_cloud(s.plant), progress=False)
     return out
 
@@ -38,13 +45,12 @@ def test_prior_and_observed_missions_complete_and_say_what_they_planned_on(three
         assert rec.flown_tour <= rec.budget + 1e-9 and len(rec.sequence) >= 2
         assert rec.planner_model["model"] == model
     prior = three_missions["prior"]
-    assert prior.planner_model["prior"] == "B1_20220513_a" and prior.planner_model["prior_age"] == 1
-    assert prior.planner_model["registration"] == {"method": "none"}  # a generated plant's stages share a frame
+    assert prior.planner_model["prior"] == "A2_20220616_a" and prior.planner_model["registration"] == {"method": "none"}
     # the planner only knows the prior: its model, cylinder and budget are the younger plant's
     truth = three_missions["truth"]
     assert prior.model.digest() != truth.model.digest() and prior.budget < truth.budget
     leaf_points = lambda rec: int(np.sum(rec.model.leaf_index >= 0))  # noqa: E731
-    assert leaf_points(prior) < 0.85 * leaf_points(truth)  # B grows from 383 to 583 cm^2 of leaf in a week
+    assert leaf_points(prior) < leaf_points(truth)  # A grows from 1267 to 1358 cm^2 of leaf in a week
     # an observed model holds the points the mission observed (observed) and the prior's rest (not observed)
     obs = three_missions["observed"]
     n = len(obs.model_observed)
@@ -59,19 +65,20 @@ def test_the_f1_reference_is_the_truths_whatever_the_model(three_missions):
     # and the reconstruction is what the camera saw of the true plant: every point lies on its leaves
     from scipy.spatial import cKDTree
 
-    true_leaves = load_cloud(load_scenario("demo", GENERATED)[1].plant)
+    true_leaves = load_cloud(load_scenario("demo")[1].plant)
     tree = cKDTree(true_leaves.points[true_leaves.leaf_index >= 0])
     for rec in three_missions.values():
         assert np.percentile(tree.query(rec.recon.points)[0], 95) < 0.004
 
 
-def test_a_mission_on_last_weeks_scan_runs_from_the_cli(tmp_path, capsys):
+def test_a_mission_on_last_weeks_scan_runs_from_the_cli(tmp_path, capsys, last_week):
     """On a prior file, here last week's scan of the bundled plant moved 2 cm: ICP places it, the summary
     reports the residual."""
-    prior = generate_plant("A", 6, 0).cloud.voxel_downsample(0.002)
+    from leafnbv.sim.plant.io import read_plant
+
     moved = np.eye(4)
     moved[:3, 3] = (0.02, -0.01, 0.0)
-    path = write_xyz(transform_cloud(prior, moved), tmp_path / "last_week.xyz")
+    path = write_xyz(transform_cloud(read_plant(last_week), moved), tmp_path / "last_week.xyz")
     args = ["--json", "run", str(SCENARIOS_DIR / "demo.toml"), "--out", str(tmp_path / "run"), "--no-rrd"]
     for ov in REDUCED + ['planner.model="prior"', f'planner.prior_file="{path}"']:
         args += ["--set", ov]
