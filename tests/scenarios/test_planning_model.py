@@ -95,6 +95,14 @@ def test_bad_model_sources_name_the_key(overrides, message):
         prior_source(s.planner, {"file": s.plant.file})
 
 
+def test_the_oracle_cannot_plan_on_what_it_will_observe():
+    from leafnbv.scenarios.config.offline import parse_offline
+
+    with pytest.raises(ConfigError, match=r'drop "oracle" from methods'):
+        parse_offline({"planner": {"model": "observed"}}, "s.toml")
+    assert parse_offline({"planner": {"model": "prior"}}, "s.toml").planner.methods[-1] == "oracle"
+
+
 def test_a_grid_leaves_out_the_plants_with_no_prior_that_old():
     g = parse_grid({"plants": {"cultivars": ["B"], "stages": [1, 2, 3]},
                     "planner": {"model": "prior", "prior_age": 2, "budgets": ["B1"], "methods": ["cig"]}})
