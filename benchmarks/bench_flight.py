@@ -16,7 +16,7 @@ from leafnbv.flight.routing import Obstacle, route
 from leafnbv.flight.trajectory import Waypoint, plan_leg
 from leafnbv.planner.views import quarter_cylinder
 from leafnbv.scenarios.cli.plant_jobs import BUNDLED_PLANT
-from leafnbv.sim.plant.cloud import PLANT_CLASSES, TABLE
+from leafnbv.sim.plant.cloud import PLANT_CLASSES
 from leafnbv.sim.plant.io import read_plant
 from leafnbv.sim.quadrotor import QuadrotorBody
 from leafnbv.sim.vehicles import hummingbird

@@ -15,7 +15,7 @@ from leafnbv.planner.views import quarter_cylinder
 from leafnbv.planner.visibility import HPRVisibility, RenderedVisibility
 from leafnbv.sim.renderer import WorldRenderer
 from leafnbv.sim.camera import Intrinsics
-from leafnbv.sim.plant.cloud import PLANT_CLASSES, TABLE
+from leafnbv.sim.plant.cloud import PLANT_CLASSES
 from leafnbv.sim.plant.generator import GenParams, generate_plant
 from leafnbv.sim.world import SimWorld
 

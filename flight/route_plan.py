@@ -21,13 +21,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from leafnbv.flight.envelope import Envelope, box_gaps, route_clear, turn_fractions, yaw_step
 from leafnbv.flight.routing import Obstacle, RoutingParams, route
 from leafnbv.flight.smooth import smooth_legs
 from leafnbv.flight.trajectory import Leg, Limits, TrajectoryError, Waypoint, plan_chain
 from leafnbv.sim.quadrotor import QuadParams
 
-BOX_MARGIN = 0.005
-"""Metres the collision box of a smooth route must keep from the plant."""
 MERGE_DISTANCE = 1e-3
 """Metres: consecutive route points closer than this are one point (an arc starts where its view is)."""
 
@@ -59,33 +58,22 @@ def _reference_clearance(legs: list[Leg], obstacle: Obstacle, dt: float = 0.01) 
     return float(obstacle.tree.query(pts, k=1)[0].min())
 
 
-def box_clear(legs: list, obstacle: Obstacle, half_extent, margin: float = 0.0, dt: float = 0.02) -> bool:
-    """Whether a level box of ``half_extent`` (body frame, m) at the legs' sampled reference and heading keeps
-    ``margin`` metres from every plant point."""
-    h = np.asarray(half_extent, float)
-    reach = float(np.linalg.norm(h)) + margin
-    pts = obstacle.tree.data
+def box_clear(legs: list, obstacle: Obstacle, env: Envelope, dt: float = 0.02) -> bool:
+    """Whether the envelope at the legs' sampled reference and heading keeps its margin from every point."""
     for leg in legs:
         smp = leg.sample(dt)
-        for p, yaw in zip(smp.position, smp.yaw):
-            near = obstacle.tree.query_ball_point(p, reach)
-            if not near:
-                continue
-            d = pts[near] - p
-            c, s = np.cos(yaw), np.sin(yaw)
-            local = np.abs(np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1], d[:, 2]], 1))
-            if (np.sqrt((np.maximum(local - h, 0.0) ** 2).sum(1)) < margin).any():
-                return False
+        if (box_gaps(obstacle.tree, smp.position, smp.yaw, env.half_extent, env.margin) < env.margin).any():
+            return False
     return True
 
 
 def smooth_chain(a: Waypoint, b: Waypoint, path: np.ndarray, limits: Limits, obstacle: Obstacle | None = None,
-                 need: float = 0.0, half_extent=None) -> list:
+                 need: float = 0.0, envelope: Envelope | None = None) -> list:
     """Legs from stop ``a`` through the inner points of ``path`` (K, 3) to stop ``b``, clear by ``need`` metres.
 
     One smooth trajectory (:func:`~leafnbv.flight.smooth.smooth_legs`) if one can be timed within the
-    limits and its reference keeps ``need`` (and, given the body's ``half_extent``, its collision box stays
-    off the plant), else rest-to-rest legs along the polyline.
+    limits and its reference keeps ``need`` (and, given the vehicle's ``envelope``, that stays clear too),
+    else rest-to-rest legs along the polyline, turning on its inner points.
     """
     pts = [np.asarray(a.position, float)]
     for q in np.asarray(path, float)[1:-1]:
@@ -101,22 +89,37 @@ def smooth_chain(a: Waypoint, b: Waypoint, path: np.ndarray, limits: Limits, obs
             legs = None
         if legs is not None and (obstacle is None or (
                 _reference_clearance(legs, obstacle) >= need
-                and (half_extent is None or box_clear(legs, obstacle, half_extent, BOX_MARGIN)))):
+                and (envelope is None or box_clear(legs, obstacle, envelope)))):
             return legs
-    chain = [a] + [Waypoint(q, a.yaw, a.pitch) for q in pts[1:-1]] + [b]
-    return plan_chain(chain, limits)
+    return plan_chain(turning_chain(a, b, pts), limits)
+
+
+def turning_chain(a: Waypoint, b: Waypoint, pts: list) -> list[Waypoint]:
+    """Rest-to-rest waypoints ``a``, the inner points of ``pts``, ``b``: heading and gimbal turn from ``a``'s to
+    ``b``'s over the inner points (:func:`~leafnbv.flight.envelope.turn_fractions`: on the arc, away from the
+    plant), so the last leg arrives already turned (a wide body turning beside the plant sweeps its corners
+    into the leaves)."""
+    if len(pts) <= 2:
+        return [a, b]
+    f = turn_fractions(len(pts))
+    dyaw = yaw_step(a.yaw, b.yaw)
+    return [a] + [Waypoint(q, a.yaw + fk * dyaw, a.pitch + fk * (b.pitch - a.pitch))
+                  for q, fk in zip(pts[1:-1], f[1:-1])] + [b]
 
 
 def plan_route(stops: list[Waypoint], obstacle: Obstacle, limits: Limits,
-               routing: RoutingParams = RoutingParams(), half_extent=None) -> RoutePlan:
+               routing: RoutingParams = RoutingParams(), envelope: Envelope | None = None) -> RoutePlan:
     """Collision-safe legs from ``stops[0]`` through every stop in order, at rest only at the stops.
 
-    ``half_extent`` (the vehicle's collision box, m) makes a smooth route also keep its box off the plant.
+    With the vehicle's ``envelope`` (:mod:`~leafnbv.flight.envelope`) every route keeps the body's box, at the
+    heading it will have there, clear of the plant: routed by it, and a smooth route checked against it.
     """
     legs, ends = [], []
     for a, b in zip(stops[:-1], stops[1:]):
-        path = route(a.position, b.position, obstacle, routing)
+        accept = None if envelope is None else (
+            lambda path, a=a, b=b: route_clear(path, a.yaw, b.yaw, obstacle.coarse, envelope))
+        path = route(a.position, b.position, obstacle, routing, accept)
         d_end = float(obstacle.tree.query(np.vstack([a.position, b.position]), k=1)[0].min())
-        legs.extend(smooth_chain(a, b, path, limits, obstacle, min(routing.clearance, 0.95 * d_end), half_extent))
+        legs.extend(smooth_chain(a, b, path, limits, obstacle, min(routing.clearance, 0.95 * d_end), envelope))
         ends.append(len(legs) - 1)
     return RoutePlan(tuple(stops), tuple(legs), tuple(ends))

@@ -44,12 +44,16 @@ class Obstacle:
 
     tree: cKDTree
     axis_xy: np.ndarray
+    coarse: cKDTree | None = None
+    """The points thinned for envelope checks (:func:`~leafnbv.flight.envelope.coarse_tree`)."""
 
     @staticmethod
     def from_points(points: np.ndarray, axis_xy=None) -> "Obstacle":
+        from leafnbv.flight.envelope import coarse_tree
+
         pts = np.asarray(points, float)
         axis = np.asarray(axis_xy, float) if axis_xy is not None else 0.5 * (pts[:, :2].min(0) + pts[:, :2].max(0))
-        return Obstacle(cKDTree(pts), axis)
+        return Obstacle(cKDTree(pts), axis, coarse_tree(pts))
 
 
 def _samples(path: np.ndarray, step: float) -> np.ndarray:
@@ -82,13 +86,14 @@ def _arc(a: np.ndarray, b: np.ndarray, axis: np.ndarray, r: float, max_step: flo
     return np.vstack([a, arc, b])
 
 
-def route(a, b, obstacle: Obstacle, params: RoutingParams = RoutingParams()) -> np.ndarray:
-    """(K, 3) waypoints from ``a`` to ``b`` (both included) that keep clear of the plant."""
+def route(a, b, obstacle: Obstacle, params: RoutingParams = RoutingParams(), accept=None) -> np.ndarray:
+    """(K, 3) waypoints from ``a`` to ``b`` (both included) that keep clear of the plant; ``accept(path)``, if
+    given, must also hold (the vehicle's own envelope, :mod:`~leafnbv.flight.envelope`)."""
     a, b = np.asarray(a, float), np.asarray(b, float)
     d_end = float(obstacle.tree.query(np.vstack([a, b]), k=1)[0].min())
     need = min(params.clearance, 0.95 * d_end)
     straight = np.vstack([a, b])
-    if min_clearance(straight, obstacle, params.sample_step) >= need:
+    if min_clearance(straight, obstacle, params.sample_step) >= need and (accept is None or accept(straight)):
         return straight
     r0 = max(np.linalg.norm(a[:2] - obstacle.axis_xy), np.linalg.norm(b[:2] - obstacle.axis_xy))
     for k in range(params.max_tries):
@@ -99,18 +104,24 @@ def route(a, b, obstacle: Obstacle, params: RoutingParams = RoutingParams()) -> 
         # the arc itself keeps the full clearance; only the legs out to it and back may come as close
         # as their end points are
         if (min_clearance(path[1:-1], obstacle, params.sample_step) >= params.clearance
-                and min_clearance(path, obstacle, params.sample_step) >= need):
+                and min_clearance(path, obstacle, params.sample_step) >= need and (accept is None or accept(path))):
             return path
     raise RoutingError(f"no route from {a.round(3).tolist()} to {b.round(3).tolist()} keeps {need:.3f} m from the plant "
                        f"(arcs tried up to r = {r:.3f} m)")
 
 
-def routed_distances(positions: np.ndarray, obstacle: Obstacle, params: RoutingParams = RoutingParams()) -> np.ndarray:
-    """(M, M) metres: routed path length between every pair of positions (a travel-cost model for the planner)."""
+def routed_distances(positions: np.ndarray, obstacle: Obstacle, params: RoutingParams = RoutingParams(),
+                     accept=None) -> np.ndarray:
+    """(M, M) metres: routed path length between every pair of positions (a travel-cost model for the planner);
+    ``accept(i, j, path)``, if given, is asked of every route from i to j; inf where no route is found."""
     p = np.asarray(positions, float)
     m = len(p)
     out = np.zeros((m, m))
     for i in range(m):
         for j in range(i + 1, m):
-            out[i, j] = out[j, i] = path_length(route(p[i], p[j], obstacle, params))
+            ok = None if accept is None else (lambda path, i=i, j=j: accept(i, j, path))
+            try:
+                out[i, j] = out[j, i] = path_length(route(p[i], p[j], obstacle, params, ok))
+            except RoutingError:
+                out[i, j] = out[j, i] = np.inf  # unreachable: never affordable
     return out

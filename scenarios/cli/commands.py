@@ -33,6 +33,11 @@ def plant_generate(a) -> dict:
         art = replace(art, background_points=a.background)
     if a.scramble_ids:
         art = replace(art, scramble_ids=True)
+    if a.stages is not None:
+        from leafnbv.scenarios.cli.plant_jobs import generate_stages, parse_stages
+
+        return generate_stages(a.cultivar, parse_stages(a.stages), a.seed, Path(a.output), a.voxel, a.decimals,
+                               setting=a.setting, scan_density=a.scan, artifacts=art)
     return generate(a.cultivar, a.stage, a.seed, Path(a.output), a.voxel, a.decimals, setting=a.setting,
                     scan_density=a.scan, artifacts=art)
 
@@ -151,7 +156,8 @@ def run(a) -> dict:
     if (out / "mission.rrd").exists():
         say(a, f"Rerun recording: {out}/mission.rrd  (open it with: rerun {out}/mission.rrd)")
     return {k: s[k] for k in ("status", "detail", "plant", "n_views", "views", "budget_m", "chord_total_m",
-                              "planned_total_m", "flown_tour_m", "budget_used_pct", "f1", "timings_s")}
+                              "planned_total_m", "flown_tour_m", "budget_used_pct", "f1", "planner_model",
+                              "timings_s")}
 
 
 def compare(a) -> None:

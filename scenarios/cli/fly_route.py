@@ -17,7 +17,7 @@ from leafnbv.flight.control import GeometricController
 from leafnbv.flight.fly import FlightLog, FlyParams, fly
 from leafnbv.scenarios.config.mission import MissionScenario
 from leafnbv.scenarios.mission.geometry import mission_geometry
-from leafnbv.sim.plant.cloud import PLANT_CLASSES, TABLE, PlantCloud
+from leafnbv.sim.plant.cloud import PlantCloud
 from leafnbv.sim.quadrotor import QuadrotorBody
 from leafnbv.sim.world import SimWorld
 

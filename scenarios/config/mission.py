@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-from typing import Annotated
+from typing import Annotated, Literal
 
 from leafnbv.planner.methods import POLICY_METHODS, PolicyMethod
 from leafnbv.planner.views import BUDGET_NAMES, BudgetName, CylinderParams
@@ -156,6 +156,10 @@ class RoutingSection:
     """Candidate views whose body position (centre) is closer than this to the plant are not flown to;
     0 = from the vehicle: views where its collision box, level at the view's heading, comes within
     0.01 m of the plant."""
+    obstacle: Literal["truth", "model"] = "truth"
+    """What routing and the view clearance keep away from: "truth" (the true plant and scene, as the vehicle's
+    own obstacle sensing would) or "model" (the planner's model: with a prior, a plant that has grown since
+    can be hit).  The same with planner.model = "truth"."""
 
     def resolved(self, vehicle) -> tuple[float, float]:
         """(clearance, view_clearance), metres, for a vehicle (:class:`~leafnbv.sim.quadrotor.QuadParams`)."""
@@ -214,13 +218,26 @@ def check_flyable_views(views: CylinderParams, v: VehicleSection) -> None:
                          f"(its collision box reaches {need:.3f} m below its camera): raise it or change [vehicle] preset")
 
 
+FLOWN_STANDOFF = 0.10
+"""Metres added to the paper's cylinder radius for flown missions (``[views] standoff``'s default there).
+A body flying the views needs room the paper's point camera did not: the Hummingbird's collision box with
+its camera arm (0.03 m past the rotor disc) and the margin for its tilt at full acceleration.  At the
+paper's radius 23 of 24 views of the stage-5 plant A are closer than that; at 0.10 m every view of the
+bundled and test plants is reachable and routable (measured with scenarios/mission/geometry.py).  The
+offline presets keep the paper's 0."""
+
+
+def _flown_views() -> CylinderParams:
+    return CylinderParams(standoff=FLOWN_STANDOFF)
+
+
 @dataclass(frozen=True)
 class MissionScenario:
     seed: Annotated[int, Range(ge=0)] = 0
     """Seeds sensor noise and wind."""
     plant: PlantSection = field(default_factory=PlantSection)
     planner: MissionPlannerSection = field(default_factory=MissionPlannerSection)
-    views: CylinderParams = field(default_factory=CylinderParams)
+    views: CylinderParams = field(default_factory=_flown_views)
     visibility: VisibilitySection = field(default_factory=VisibilitySection)
     camera: CameraSection = field(default_factory=CameraSection)
     vehicle: VehicleSection = field(default_factory=VehicleSection)
@@ -234,6 +251,22 @@ class MissionScenario:
     def __post_init__(self):
         check_vehicle(self.vehicle)
         check_flyable_views(self.views, self.vehicle)
+        check_model_source(self.planner, self.visibility)
+        p = self.planner
+        if p.model != "truth" and not p.prior_file and not self.plant.file and self.plant.stage - p.prior_age < 1:
+            raise ValueError(f"[planner] prior_age = {p.prior_age}: the plant is stage {self.plant.stage}, so there is "
+                             f"no stage {self.plant.stage - p.prior_age} to take the prior from (use a smaller "
+                             "prior_age, or give prior_file)")
+
+
+def check_model_source(planner, visibility, methods=()) -> None:
+    """What a planner model source cannot be combined with (raises ``ValueError``)."""
+    if planner.model == "observed" and visibility.model != "hpr":
+        raise ValueError("[planner] model = \"observed\" is predicted again after every capture on a cloud that is "
+                         "never meshed: it needs [visibility] model = \"hpr\"")
+    if planner.model == "observed" and "oracle" in methods:
+        raise ValueError("[planner] model = \"observed\" plans one view at a time on what it has seen; the oracle "
+                         "plans the whole tour at once: drop \"oracle\" from methods (or use model = \"prior\")")
 
 
 @dataclass(frozen=True)
@@ -243,7 +276,7 @@ class ClosedLoopGrid:
     seed: Annotated[int, Range(ge=0)] = 0
     plants: PlantsSection = field(default_factory=PlantsSection)
     planner: GridPlannerSection = field(default_factory=GridPlannerSection)
-    views: CylinderParams = field(default_factory=CylinderParams)
+    views: CylinderParams = field(default_factory=_flown_views)
     visibility: VisibilitySection = field(default_factory=VisibilitySection)
     camera: CameraSection = field(default_factory=CameraSection)
     vehicle: VehicleSection = field(default_factory=VehicleSection)
@@ -258,6 +291,7 @@ class ClosedLoopGrid:
     def __post_init__(self):
         check_vehicle(self.vehicle)
         check_flyable_views(self.views, self.vehicle)
+        check_model_source(self.planner, self.visibility)
 
     def plant_sections(self) -> list[tuple[str, PlantSection]]:
         """``(name, [plant] section)`` of every plant of the grid, in order."""
@@ -273,16 +307,21 @@ class ClosedLoopGrid:
         return out
 
     def missions(self) -> list[tuple[dict, MissionScenario]]:
-        """``(axes, mission)`` for every plant x budget x method of the grid."""
+        """``(axes, mission)`` for every plant x budget x method of the grid; planning on a prior, the plants
+        with no stage ``prior_age`` earlier are left out."""
+        from leafnbv.scenarios.model_sources.model import has_prior
+
         shared = {f.name: getattr(self, f.name) for f in dataclasses.fields(MissionScenario)
                   if f.name not in ("plant", "planner")}
         g = self.planner
+        common = {f.name: getattr(g, f.name) for f in dataclasses.fields(FlownPlannerSettings)}
         out = []
         for name, plant in self.plant_sections():
+            if not has_prior(g, dataclasses.asdict(plant)):
+                continue
             for b in g.budgets:
                 for m in g.methods:
-                    planner = MissionPlannerSection(window=g.window, scoring=g.scoring,
-                                                    reserve_margin=g.reserve_margin, method=m, budget=b)
+                    planner = MissionPlannerSection(**common, method=m, budget=b)
                     out.append(({"plant": name, "budget": b, "method": m},
                                 MissionScenario(plant=plant, planner=planner, **shared)))
         return out

@@ -189,8 +189,9 @@ def is_section(tp) -> bool:
     return dataclasses.is_dataclass(tp) and isinstance(tp, type)
 
 
-def parse_section(cls, data, where: str):
-    """An instance of section ``cls`` from a TOML table; missing keys keep their defaults."""
+def parse_section(cls, data, where: str, base=None):
+    """An instance of section ``cls`` from a TOML table; missing keys keep their defaults (``base``'s, given
+    the scenario's default section, else the section class's)."""
     if not isinstance(data, dict):
         raise ConfigError(f"{where} must be a table of keys, got {data!r}")
     hints = _hints(cls)
@@ -200,7 +201,7 @@ def parse_section(cls, data, where: str):
         raise ConfigError(f"{where}: unknown key '{unknown[0]}' (known: {', '.join(sorted(names))})")
     kwargs = {k: coerce(v, hints[k], f"{where} {k}:") for k, v in data.items()}
     try:
-        return cls(**kwargs)
+        return dataclasses.replace(base, **kwargs) if base is not None else cls(**kwargs)
     except (ValueError, TypeError) as exc:
         if isinstance(exc, ConfigError):
             raise
@@ -219,13 +220,21 @@ def parse_scenario(cls, data: dict, src: str):
     kwargs = {}
     for name, value in data.items():
         tp = hints[name]
-        kwargs[name] = parse_section(tp, value, f"{src} [{name}]") if is_section(tp) else coerce(value, tp, f"{src} {name}:")
+        kwargs[name] = (parse_section(tp, value, f"{src} [{name}]", _default(fields[name])) if is_section(tp)
+                        else coerce(value, tp, f"{src} {name}:"))
     try:
         return cls(**kwargs)
     except (ValueError, TypeError) as exc:
         if isinstance(exc, ConfigError):
             raise
         raise ConfigError(f"{src}: {exc}") from None
+
+
+def _default(f: dataclasses.Field):
+    """The default value of a scenario's field (None if it has none)."""
+    if f.default_factory is not dataclasses.MISSING:
+        return f.default_factory()
+    return None if f.default is dataclasses.MISSING else f.default
 
 
 def plain(obj) -> dict:

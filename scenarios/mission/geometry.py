@@ -18,11 +18,12 @@ import dataclasses
 
 import numpy as np
 
+from leafnbv.flight.envelope import Envelope, box_gaps, envelope_of, route_clear
 from leafnbv.flight.route_plan import RoutePlan, limits_of, plan_route
 from leafnbv.flight.routing import Obstacle, RoutingParams, routed_distances
 from leafnbv.flight.trajectory import Limits, Waypoint, camera_waypoint
 from leafnbv.planner.views import CandidateSet, quarter_cylinder
-from leafnbv.scenarios.config.mission import VIEW_MARGIN, MissionScenario
+from leafnbv.scenarios.config.mission import MissionScenario
 from leafnbv.sim.plant.cloud import BACKGROUND, PLANT_CLASSES, SCENE_CLASSES, PlantCloud
 from leafnbv.sim.quadrotor import QuadParams
 
@@ -88,8 +89,13 @@ class MissionGeometry:
         down = self._plan([self.pad_top(), self.pad])
         return RoutePlan((s1, self.pad), over.legs + down.legs, (len(over.legs) + len(down.legs) - 1,))
 
+    @property
+    def envelope(self) -> Envelope:
+        """The box the vehicle and its camera take, and the margin kept around it (:mod:`~leafnbv.flight.envelope`)."""
+        return envelope_of(self.vehicle)
+
     def _plan(self, stops) -> RoutePlan:
-        return plan_route(list(stops), self.obstacle, self.limits, self.routing, self.vehicle.collision_half_extent)
+        return plan_route(list(stops), self.obstacle, self.limits, self.routing, self.envelope)
 
     def route(self, sequence) -> RoutePlan:
         """Collision-safe jerk-limited legs visiting the candidates ``sequence`` (indices) in order."""
@@ -100,9 +106,11 @@ class MissionGeometry:
         return float(np.linalg.norm(self.cands.views[b].position - self.cands.views[a].position))
 
 
-def cached_routed_distances(positions: np.ndarray, obstacle: Obstacle, params: RoutingParams) -> np.ndarray:
-    """:func:`~leafnbv.flight.routing.routed_distances`, kept on disk beside the mesh cache (keyed by the
-    obstacle's points, the positions and the routing parameters): a warm mission does not route again."""
+def cached_routed_distances(positions: np.ndarray, yaws: np.ndarray, obstacle: Obstacle, params: RoutingParams,
+                            env: Envelope) -> np.ndarray:
+    """:func:`~leafnbv.flight.routing.routed_distances` of body positions with headings ``yaws`` for a vehicle
+    of envelope ``env`` (every route keeps it clear), kept on disk beside the mesh cache (keyed by all of
+    these): a warm mission does not route again."""
     import hashlib
 
     from leafnbv.atomicio import atomic_path
@@ -110,7 +118,8 @@ def cached_routed_distances(positions: np.ndarray, obstacle: Obstacle, params: R
 
     h = hashlib.sha1(np.ascontiguousarray(obstacle.tree.data, np.float64).tobytes())
     h.update(np.ascontiguousarray(positions, np.float64).tobytes())
-    h.update(repr((params, obstacle.axis_xy.tolist(), "routes-v1")).encode())
+    h.update(np.ascontiguousarray(yaws, np.float64).tobytes())
+    h.update(repr((params, env, obstacle.axis_xy.tolist(), "routes-v2")).encode())
     path = default_cache_dir() / "routes" / f"{h.hexdigest()}.npy"
     try:
         out = np.load(path, allow_pickle=False)
@@ -118,7 +127,8 @@ def cached_routed_distances(positions: np.ndarray, obstacle: Obstacle, params: R
             return out
     except (OSError, ValueError):
         pass
-    out = routed_distances(positions, obstacle, params)
+    out = routed_distances(positions, obstacle, params,
+                           lambda i, j, route: route_clear(route, yaws[i], yaws[j], obstacle.coarse, env))
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as fh:
             np.save(fh, out, allow_pickle=False)
@@ -140,26 +150,36 @@ def touchdown_height(vehicle: QuadParams) -> float:
     return max(float(vehicle.collision_half_extent[2]), camera_bottom) + 0.005
 
 
-def mission_geometry(s: MissionScenario, cloud: PlantCloud) -> MissionGeometry:
-    """The geometry of scenario ``s`` on the full labelled scan ``cloud`` (metres, world)."""
+def _model(s: MissionScenario, cloud: PlantCloud) -> PlantCloud:
     model = cloud.crop_classes(PLANT_CLASSES)
-    model = model.voxel_downsample(s.plant.voxel) if s.plant.voxel else model
-    ground = cloud.ground_z()
+    return model.voxel_downsample(s.plant.voxel) if s.plant.voxel else model
+
+
+def mission_geometry(s: MissionScenario, cloud: PlantCloud, obstacle_cloud: PlantCloud | None = None) -> MissionGeometry:
+    """The geometry of scenario ``s`` on the full labelled scan ``cloud`` (metres, world).  Routes, the
+    view-safety check, the ground and the pad come from ``obstacle_cloud`` when given (a planner that plans
+    on a prior scan, flying near the true plant)."""
+    model = _model(s, cloud)
+    real = cloud if obstacle_cloud is None else obstacle_cloud
+    ground = real.ground_z()
     cands = quarter_cylinder(*model.bounds(), s.views, ground_z=ground)
     vehicle = s.vehicle.params()
-    scene = scene_points(cloud, s)
-    solid = np.vstack([model.points, scene]) if len(scene) else model.points  # what the body must not touch
+    scene = scene_points(real, s)
+    plant = model if real is cloud else _model(s, real)
+    solid = np.vstack([plant.points, scene]) if len(scene) else plant.points  # what the body must not touch
     obstacle = Obstacle.from_points(solid, cands.centre[:2])
     clearance, view_clearance = s.routing.resolved(vehicle)  # 0 in the scenario: from the vehicle's size
     rparams = RoutingParams(clearance=clearance)
     wps = tuple(camera_waypoint(v.position, v.forward, vehicle.camera_offset) for v in cands.views)
     centres = np.array([w.position for w in wps])
-    if s.routing.view_clearance:
+    yaws = np.array([w.yaw for w in wps])
+    env = envelope_of(vehicle)
+    if s.routing.view_clearance:  # a sphere of that radius around the body's centre
         body_clear = obstacle.tree.query(centres, k=1)[0]
-    else:
-        body_clear = np.array([box_gap(solid, w, vehicle.collision_half_extent) for w in wps])
-        view_clearance = VIEW_MARGIN
-    routed = cached_routed_distances(centres, obstacle, rparams)
+    else:  # the vehicle's envelope, level at the view's heading, keeps its margin
+        body_clear = box_gaps(obstacle.tree, centres, yaws, env.half_extent)
+        view_clearance = env.margin
+    routed = cached_routed_distances(centres, yaws, obstacle, rparams, env)
     cands, unsafe, note = _safe_start(cands, body_clear, view_clearance)
     s1 = cands.views[cands.start]
     az = s1.azimuth + np.radians(s.pad.azimuth_offset_deg)
@@ -185,13 +205,3 @@ def _safe_start(cands: CandidateSet, body_clear: np.ndarray, clearance: float):
             return dataclasses.replace(cands, start=v.index), unsafe, note
     return cands, unsafe, (f"no view of s1's column {s1.column} keeps the body {clearance} m from the plant or scene "
                            f"(best: {body_clear[[v.index for v in [s1, *column]]].max():.3f} m)")
-
-
-def box_gap(points: np.ndarray, at: Waypoint, half_extent) -> float:
-    """Metres between ``points`` (N, 3) world and a level box of ``half_extent`` (body frame) at a waypoint
-    (0 if a point is inside)."""
-    p = np.asarray(points, float) - at.position
-    c, s_ = np.cos(at.yaw), np.sin(at.yaw)
-    local = np.abs(np.stack([c * p[:, 0] + s_ * p[:, 1], -s_ * p[:, 0] + c * p[:, 1], p[:, 2]], 1))
-    out = np.maximum(local - np.asarray(half_extent, float), 0.0)
-    return float(np.sqrt((out**2).sum(1)).min()) if len(p) else float("inf")

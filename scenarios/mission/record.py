@@ -120,6 +120,7 @@ class MissionRecord:
     """The :class:`~leafnbv.scenarios.config.mission.MissionScenario`."""
     plant_name: str
     model: PlantCloud
+    """The planner's model cloud (the truth's, the prior's, or the prior with observations in place)."""
     cands: object
     """The :class:`~leafnbv.planner.views.CandidateSet`."""
     budget: float
@@ -166,6 +167,12 @@ class MissionRecord:
     """The scene's non-plant points (class 7 other, e.g. the pot, and 8 table), metres world; for the recording."""
     ground_z: float = float("nan")
     """Height of the simulated ground plane, metres (NaN: none)."""
+    planner_model: dict = field(default_factory=lambda: {"model": "truth"})
+    """What the planner planned on (:mod:`~leafnbv.scenarios.model_sources.model`): ``model``, and for a prior its
+    name, source, age in stages and registration (ICP fitness and residual)."""
+    truth_model: PlantCloud | None = None
+    """The true plant's model cloud (``model`` is the planner's, which is another cloud unless it plans on the
+    truth); surface metrics score the reconstruction against it."""
 
     @property
     def reconstruction(self) -> tuple[np.ndarray, np.ndarray]:

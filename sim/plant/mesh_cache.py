@@ -7,6 +7,7 @@ one thread, FACTS.md), then reads every mesh from the cache.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -68,12 +69,26 @@ def _mesh_into_cache(args) -> None:
     mesh_leaf_cached(points, params, cache)
 
 
-def _main_is_importable() -> bool:
-    """Worker processes re-import ``__main__`` from its file: not possible when it was read from stdin."""
+@contextlib.contextmanager
+def _workers_skip_main():
+    """While worker processes start, hide where ``__main__`` came from, so they do not import it again.
+
+    Spawned and forkserver workers re-run the parent's main script (as ``__mp_main__``) before their task;
+    a user's script without an ``if __name__ == "__main__"`` guard would then mesh its plant again in every
+    worker (and fail: workers may not start workers), and a script read from stdin cannot be re-run at all.
+    The meshing workers need nothing from it: their task lives in this module.
+    """
     import sys
 
-    main_file = getattr(sys.modules.get("__main__"), "__file__", None)
-    return main_file is None or os.path.exists(main_file)
+    main = sys.modules.get("__main__")
+    saved = {k: getattr(main, k) for k in ("__file__", "__spec__") if main is not None and hasattr(main, k)}
+    try:
+        for k in saved:
+            setattr(main, k, None) if k == "__spec__" else delattr(main, k)
+        yield
+    finally:
+        for k, v in saved.items():
+            setattr(main, k, v)
 
 
 def mesh_leaves(leaves: list[np.ndarray], params: MeshParams = MeshParams(), cache_dir: Path | None = None,
@@ -89,18 +104,19 @@ def mesh_leaves(leaves: list[np.ndarray], params: MeshParams = MeshParams(), cac
         from tqdm import tqdm
 
         bar = tqdm(total=len(missing), desc=f"meshing {label}", unit="leaf")
-    if workers > 1 and len(missing) >= 4 and _main_is_importable():
+    if workers > 1 and len(missing) >= 4:
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
         from concurrent.futures.process import BrokenProcessPool
 
         try:
             # a fresh server process to fork workers from: this one may hold pybullet and Open3D's thread pools
-            with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("forkserver")) as pool:
+            with _workers_skip_main(), ProcessPoolExecutor(max_workers=workers,
+                                                           mp_context=mp.get_context("forkserver")) as pool:
                 for _ in pool.map(_mesh_into_cache, [(leaves[k], params, cache) for k in missing]):
                     if bar is not None:
                         bar.update(1)
-        except BrokenProcessPool:  # no worker could start here (a __main__ read from stdin); mesh in this process
+        except BrokenProcessPool:  # no worker could start here; mesh in this process
             pass
     for k in missing:
         mesh_leaf_cached(leaves[k], params, cache)  # a cache hit for every leaf a worker meshed

@@ -303,21 +303,42 @@ def blob_mesh(points: np.ndarray, voxel: float = 0.003, radius: float = 0.0018) 
     return verts, tris
 
 
-def cube_blob_mesh(points: np.ndarray, voxel: float = 0.004, scale: float = 1.5) -> tuple[np.ndarray, np.ndarray]:
-    """A closed stand-in surface for a large object (a pot, a support): a cube at each occupied voxel.
+_NEIGHBOURS = np.array([[i, j, k] for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)], np.int64)
 
-    Cubes of side ``scale`` x ``voxel`` at each occupied cell's point centroid overlap their neighbours,
-    diagonal ones too, so a surface sampled more densely than the grid leaves no pinhole a camera ray
-    could pass (octahedra, enough for thin stems, do leave some).  Returns vertices (8 V, 3) float64
-    metres and triangles (12 V, 3) int64 (outward winding).
+
+def _cell_codes(cells: np.ndarray) -> np.ndarray:
+    """One int64 per (M, 3) integer cell (cells within +-2^20 of the origin: +-4 km at 4 mm)."""
+    c = cells + (1 << 20)
+    return (c[..., 0] << 42) | (c[..., 1] << 21) | c[..., 2]
+
+
+def closed_cells(points: np.ndarray, voxel: float) -> np.ndarray:
+    """(M, 3) int64 grid cells (side ``voxel`` m) occupied by ``points`` (N, 3) m, closed morphologically.
+
+    A closing (dilate by one cell, then erode by one; 3x3x3 neighbourhood) fills the gaps of up to two
+    cells that random sampling leaves in a scanned surface, and keeps a thin wall thin.  Sparse: only
+    occupied cells and their neighbours are held, whatever the scene's extent.
+    """
+    cells = np.unique(np.floor(np.asarray(points, np.float64) / voxel).astype(np.int64), axis=0)
+    grown = np.unique((cells[:, None, :] + _NEIGHBOURS[None]).reshape(-1, 3), axis=0)
+    codes = np.sort(_cell_codes(grown))
+    near = _cell_codes(grown[:, None, :] + _NEIGHBOURS[None])
+    pos = np.minimum(np.searchsorted(codes, near), len(codes) - 1)
+    return grown[(codes[pos] == near).all(1)]
+
+
+def cube_blob_mesh(points: np.ndarray, voxel: float = 0.004, scale: float = 1.25) -> tuple[np.ndarray, np.ndarray]:
+    """A closed stand-in surface for a large object (a pot, a support): a cube at each cell it occupies.
+
+    The cells are :func:`closed_cells`, so a hole in the scan a little wider than its spacing is no pinhole
+    a camera ray could pass; cubes of side ``scale`` x ``voxel`` at the cell centres overlap their
+    neighbours.  The surface sits within about a cell (``voxel`` m) of the points.  Returns vertices
+    (8 M, 3) float64 metres and triangles (12 M, 3) int64 (outward winding).
     """
     pts = np.asarray(points, np.float64)
     if len(pts) == 0:
         return np.zeros((0, 3)), np.zeros((0, 3), np.int64)
-    _, inv = np.unique(np.floor(pts / voxel).astype(np.int64), axis=0, return_inverse=True)
-    inv = inv.reshape(-1)
-    cnt = np.bincount(inv).astype(np.float64)
-    centres = np.stack([np.bincount(inv, pts[:, j]) for j in range(3)], 1) / cnt[:, None]
+    centres = (closed_cells(pts, voxel) + 0.5) * voxel
     h = 0.5 * scale * voxel
     corners = np.array([[x, y, z] for x in (-h, h) for y in (-h, h) for z in (-h, h)], np.float64)
     faces = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],

@@ -66,6 +66,20 @@ def test_the_top_level_seed_can_be_set():
     assert all(m.seed == 3 for _, m in g.missions())
 
 
+def test_a_section_given_in_part_keeps_the_scenarios_own_defaults(tmp_path):
+    """A flown mission's views stand off the paper's cylinder for the body (FLOWN_STANDOFF); writing another
+    [views] key must not reset that to the section class's (the paper's) 0."""
+    from leafnbv.scenarios.config.mission import FLOWN_STANDOFF
+
+    f = tmp_path / "m.toml"
+    f.write_text('kind = "mission"\n[views]\nn_rows = 4\n')
+    s = load_scenario(f)[1]
+    assert s.views.n_rows == 4 and s.views.standoff == FLOWN_STANDOFF > 0
+    f.write_text('kind = "mission"\n[views]\nstandoff = 0.0\n')
+    assert load_scenario(f)[1].views.standoff == 0.0
+    assert load_scenario(PAPER)[1].views.standoff == 0.0  # the offline grid is the paper's
+
+
 def test_a_byte_order_mark_is_read_and_a_non_utf8_file_is_named(tmp_path):
     good = tmp_path / "bom.toml"
     good.write_bytes("\ufeffkind = \"mission\"\n[planner]\nbudget = \"B1\"\n".encode("utf-8"))
