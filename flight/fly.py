@@ -25,6 +25,8 @@ class FlightStatus(str, Enum):
     COLLISION = "COLLISION"
     DIVERGED = "DIVERGED"
     TIMEOUT = "TIMEOUT"
+    STOPPED = "STOPPED"
+    """``on_step`` asked to stop (e.g. a ground station switched mode mid-leg)."""
 
     def __str__(self) -> str:
         return self.value
@@ -105,8 +107,13 @@ def _describe_hit(world, uid: int) -> str:
 
 
 def fly(world, vehicle, legs: list[Leg], controller: Controller, params: FlyParams = FlyParams(),
-        t0: float = 0.0, settle_after: set[int] | None = None) -> FlightLog:
-    """Fly ``legs`` in order; settle after the legs in ``settle_after`` (default: every leg)."""
+        t0: float = 0.0, settle_after: set[int] | None = None, on_step=None) -> FlightLog:
+    """Fly ``legs`` in order; settle after the legs in ``settle_after`` (default: every leg).
+
+    ``on_step(t, state) -> bool``, if given, is called after every physics step with the time (s) and the
+    body's state; returning False stops the flight with status ``STOPPED`` (a MAVLink vehicle paces real
+    time, sends telemetry and reads its link there).
+    """
     pb, c = world.pb, world.client
     dt = world.params.timestep
     rows = {k: [] for k in ("t", "p", "v", "q", "w", "ref", "err", "leg")}
@@ -148,6 +155,9 @@ def fly(world, vehicle, legs: list[Leg], controller: Controller, params: FlyPara
             contacts = pb.getContactPoints(bodyA=vehicle.uid, physicsClientId=c)
             if contacts:
                 status, hit = COLLISION, _describe_hit(world, contacts[0][2])
+                break
+            if on_step is not None and not on_step(t, vehicle.state()):
+                status, hit = FlightStatus.STOPPED, "stopped by on_step"
                 break
         reports.append(LegReport(leg.planned_length, flown, t_leg, settle_time, max_err))
         if status != OK:

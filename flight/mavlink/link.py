@@ -22,10 +22,21 @@ from pymavlink import mavutil
 
 from leafnbv.errors import LeafnbvError
 from leafnbv.flight.mavlink.mission import MissionItem
+from leafnbv.flight.mavlink.modes import ARDUPILOT, Behaviour, Flavour, flavour_of
 
 mav = mavutil.mavlink
 GCS_SYSTEM, GCS_COMPONENT = 255, 190
-COPTER_MODES = {"STABILIZE": 0, "AUTO": 3, "GUIDED": 4, "LOITER": 5, "RTL": 6, "LAND": 9}
+COPTER_MODES = {m.name: m.custom_mode for m in ARDUPILOT.modes}
+
+
+def mission_result_name(code: int) -> str:
+    e = mav.enums["MAV_MISSION_RESULT"].get(int(code))
+    return e.name if e is not None else str(code)
+
+
+def command_result_name(code: int) -> str:
+    e = mav.enums["MAV_RESULT"].get(int(code))
+    return e.name if e is not None else str(code)
 
 
 class MavlinkTimeout(LeafnbvError, RuntimeError):
@@ -119,17 +130,31 @@ def open_connection(address: str, system: int, component: int):
 
 @dataclass(frozen=True)
 class LinkParams:
-    timeout: float = 0.5
-    """Seconds to wait for each answer before resending."""
-    retries: int = 8
+    """Timeouts and retries; the defaults are the mission protocol document's recommendation."""
+
+    timeout: float = 1.5
+    """Seconds to wait for an answer before resending (mission items: ``item_timeout``)."""
+    retries: int = 5
+    item_timeout: float = 0.25
+    """Seconds to wait for the request that follows a mission item before resending it."""
 
 
 class GroundLink:
-    """Talks to one vehicle (``target_system``/``target_component``) over a pymavlink connection."""
+    """Talks to one vehicle (``target_system``/``target_component``) over a pymavlink connection.
+
+    Replies addressed to another system or component (a second ground station on the same link) are
+    not taken as answers.  The vehicle's flavour (ArduPilot or PX4) is read from its HEARTBEAT by
+    :meth:`wait_heartbeat` and decides the mode numbers :meth:`set_mode` sends.
+    """
 
     def __init__(self, conn, target_system: int = 1, target_component: int = 1, params: LinkParams = LinkParams()):
         self.conn, self.ts, self.tc, self.p = conn, target_system, target_component, params
         self.last_heard = "nothing yet"
+        self.flavour: Flavour = ARDUPILOT
+
+    def _for_us(self, m) -> bool:
+        own_s, own_c = self.conn.mav.srcSystem, self.conn.mav.srcComponent
+        return getattr(m, "target_system", 0) in (0, own_s) and getattr(m, "target_component", 0) in (0, own_c)
 
     # ----------------------------------------------------------- primitives
     def _recv(self, types, timeout: float, cond=None):
@@ -143,25 +168,28 @@ class GroundLink:
                 continue
             if m.get_type() == "BAD_DATA":
                 continue
-            if m.get_srcSystem() != self.ts:
+            if m.get_srcSystem() != self.ts or not self._for_us(m):
                 continue
             self.last_heard = m.get_type()
             if cond is None or cond(m):
                 return m
 
-    def _exchange(self, what: str, send, types, cond=None):
+    def _exchange(self, what: str, send, types, cond=None, timeout: float | None = None):
+        timeout = self.p.timeout if timeout is None else timeout
         for _ in range(self.p.retries + 1):
             send()
-            m = self._recv(types, self.p.timeout, cond)
+            m = self._recv(types, timeout, cond)
             if m is not None:
                 return m
-        raise MavlinkTimeout(f"{what}: no answer after {self.p.retries + 1} tries of {self.p.timeout:.2f} s "
+        raise MavlinkTimeout(f"{what}: no answer after {self.p.retries + 1} tries of {timeout:.2f} s "
                              f"(last heard: {self.last_heard})")
 
     def wait_heartbeat(self, timeout: float = 10.0):
-        m = self._recv("HEARTBEAT", timeout)
+        """The vehicle's first HEARTBEAT (from its autopilot component); sets :attr:`flavour` from it."""
+        m = self._recv("HEARTBEAT", timeout, cond=lambda h: h.get_srcComponent() == self.tc)
         if m is None:
-            raise MavlinkTimeout(f"no HEARTBEAT from system {self.ts} within {timeout:.0f} s")
+            raise MavlinkTimeout(f"no HEARTBEAT from system {self.ts} component {self.tc} within {timeout:.0f} s")
+        self.flavour = flavour_of(int(m.autopilot))
         return m
 
     # --------------------------------------------------------------- missions
@@ -175,7 +203,8 @@ class GroundLink:
         while True:
             if m.get_type() == "MISSION_ACK":
                 if m.type != mav.MAV_MISSION_ACCEPTED:
-                    raise MavlinkRejected(f"mission upload refused: MISSION_ACK type {m.type}")
+                    where = f" at item {last_seq}" if last_seq >= 0 else ""
+                    raise MavlinkRejected(f"mission upload refused{where}: MISSION_ACK {mission_result_name(m.type)}")
                 if last_seq == n - 1:
                     return
                 # an ACK before the last item went out is stale (a late or repeated answer to an earlier
@@ -194,7 +223,7 @@ class GroundLink:
 
             sent_last, last_seq = send_item, seq
             # the next request (or a repeat, if this item was lost) or the final ACK
-            m = self._exchange(f"mission upload (item {seq} of {n})", send_item, req_types)
+            m = self._exchange(f"mission upload (item {seq} of {n})", send_item, req_types, timeout=self.p.item_timeout)
 
     def download(self) -> list[MissionItem]:
         """MISSION_REQUEST_LIST -> MISSION_COUNT, then MISSION_REQUEST_INT for every item, then MISSION_ACK."""
@@ -217,7 +246,7 @@ class GroundLink:
         m = self._exchange("mission clear", lambda: self.conn.mav.mission_clear_all_send(
             self.ts, self.tc, mav.MAV_MISSION_TYPE_MISSION), "MISSION_ACK")
         if m.type != mav.MAV_MISSION_ACCEPTED:
-            raise MavlinkRejected(f"mission clear refused: MISSION_ACK type {m.type}")
+            raise MavlinkRejected(f"mission clear refused: MISSION_ACK {mission_result_name(m.type)}")
 
     # --------------------------------------------------------------- commands
     def command(self, command: int, *params: float) -> None:
@@ -231,16 +260,18 @@ class GroundLink:
 
         m = self._exchange(f"command {command}", send, "COMMAND_ACK", cond=lambda r: int(r.command) == command)
         if m.result != mav.MAV_RESULT_ACCEPTED:
-            raise MavlinkRejected(f"command {command} refused: result {m.result}")
+            e = mav.enums["MAV_CMD"].get(command)
+            name = e.name.removeprefix("MAV_CMD_") if e is not None else str(command)
+            raise MavlinkRejected(f"command {name} ({command}) refused: {command_result_name(m.result)}")
 
     def arm(self, arm: bool = True) -> None:
         self.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1.0 if arm else 0.0)
 
-    def set_mode(self, mode: str) -> None:
-        """ArduCopter custom modes (GUIDED, AUTO, LAND ...) through MAV_CMD_DO_SET_MODE."""
-        if mode not in COPTER_MODES:
-            raise ValueError(f"unknown mode {mode!r}: use one of {sorted(COPTER_MODES)}")
-        self.command(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, COPTER_MODES[mode])
+    def set_mode(self, mode: "str | Behaviour") -> None:
+        """MAV_CMD_DO_SET_MODE in the vehicle's encoding: a mode name of its flavour (``GUIDED``, ``AUTO``;
+        ``AUTO.MISSION``, ``OFFBOARD``) or a role (``Behaviour.MISSION``) that picks its mode for that."""
+        m = self.flavour.for_role(mode) if isinstance(mode, Behaviour) else self.flavour.mode(mode)
+        self.command(mav.MAV_CMD_DO_SET_MODE, *self.flavour.set_mode_params(m))
 
     # -------------------------------------------------------------- setpoints
     def send_setpoint(self, t_boot_ms: int, pos_ned, vel_ned, acc_ned, yaw: float, yaw_rate: float = 0.0) -> None:

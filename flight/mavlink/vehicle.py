@@ -1,14 +1,26 @@
-"""A simulated MAVLink 2 vehicle on UDP loopback, backed by the pybullet quadrotor and its controller.
+"""A simulated MAVLink 2 autopilot for any ground station, flying the pybullet quadrotor and its controller.
 
-It speaks what a dry-run needs of an ArduCopter-like autopilot: HEARTBEAT
-and SYS_STATUS, arming and GUIDED/AUTO/LAND modes (COMMAND_ACK), mission
-upload/download/clear (applied only when an upload completes), mission
-execution (MISSION_CURRENT, MISSION_ITEM_REACHED), offboard
-SET_POSITION_TARGET_LOCAL_NED setpoints in GUIDED, telemetry
-(LOCAL_POSITION_NED, ATTITUDE, GLOBAL_POSITION_INT at ``telemetry_hz`` of
-simulated time) and CAMERA_IMAGE_CAPTURED with a rendered depth capture at
-each IMAGE_START_CAPTURE.  It runs in lockstep: physics advances only while
-it executes, and every timestamp is simulation time.
+It announces itself as ArduCopter or PX4 (:mod:`.modes`) and speaks what
+MAVSDK, MAVProxy and QGroundControl use: the mission protocol with replies
+addressed to the requester (:mod:`.mission_server`); COMMAND_LONG /
+COMMAND_INT for arming, DO_SET_MODE in its flavour's encoding,
+MISSION_START, NAV_TAKEOFF, NAV_LAND, NAV_RETURN_TO_LAUNCH, DO_REPOSITION,
+DO_PAUSE_CONTINUE, DO_SET_HOME, REQUEST_MESSAGE (AUTOPILOT_VERSION,
+HOME_POSITION, ...) and SET_MESSAGE_INTERVAL, each answered with a
+COMMAND_ACK to its sender; offboard SET_POSITION_TARGET_LOCAL_NED /
+GLOBAL_INT in GUIDED (OFFBOARD); and a stream of HEARTBEAT, SYS_STATUS,
+GPS_RAW_INT, GLOBAL_POSITION_INT, LOCAL_POSITION_NED, ATTITUDE,
+HOME_POSITION, EXTENDED_SYS_STATE and MISSION_CURRENT (:mod:`.telemetry`),
+plus MISSION_ITEM_REACHED and CAMERA_IMAGE_CAPTURED.  What it cannot do it
+refuses with the protocol's error code and a STATUSTEXT; it never stops
+serving because of what a ground station sent.
+
+Time: ``params.speed`` None runs lockstep (physics as fast as it goes, the
+vehicle clock is simulated time); a number paces the physics to the wall
+clock at that many times real time.  While no leg is flown the body rests
+(landed, or hovering exactly where it stopped: physics is not stepped) and
+the clock follows the wall clock.  How the vehicle flies is in
+:mod:`.vehicle_flight`.
 """
 
 from __future__ import annotations
@@ -19,283 +31,318 @@ from dataclasses import dataclass
 
 import numpy as np
 from pymavlink import mavutil
-from scipy.spatial.transform import Rotation
 
 from leafnbv.flight.control import GeometricController
-from leafnbv.flight.fly import OK, FlyParams, fly
-from leafnbv.flight.mavlink.frames import Home, enu_to_geodetic, enu_to_ned, heading_deg_to_yaw_enu, geodetic_to_enu, ned_to_enu
-from leafnbv.flight.mavlink.link import COPTER_MODES
-from leafnbv.flight.mavlink.mission import (CMD_DO_MOUNT_CONTROL, CMD_IMAGE_START_CAPTURE, CMD_NAV_LAND, CMD_NAV_TAKEOFF,
-                                    CMD_NAV_WAYPOINT, FRAME_GLOBAL_RELATIVE_ALT_INT, MissionItem)
-from leafnbv.flight.trajectory import Limits, Waypoint, plan_leg
+from leafnbv.flight.fly import FlyParams
+from leafnbv.flight.mavlink import telemetry as tm
+from leafnbv.flight.mavlink.frames import Home
+from leafnbv.flight.mavlink.items import Geofence, Place, check_item, target_enu
+from leafnbv.flight.mavlink.mission import MissionItem
+from leafnbv.flight.mavlink.mission_server import (SEVERITY_ERROR, SEVERITY_INFO, SEVERITY_WARNING, MissionServer,
+                                                   TransferTimeouts)
+from leafnbv.flight.mavlink.modes import FLAVOURS, Behaviour, Mode
+from leafnbv.flight.mavlink.vehicle_flight import Pilot
+from leafnbv.flight.trajectory import Limits
 
 mav = mavutil.mavlink
-MODE_NAMES = {v: k for k, v in COPTER_MODES.items()}
+ACCEPTED, TEMP_REJECTED, DENIED, UNSUPPORTED, FAILED = (mav.MAV_RESULT_ACCEPTED, mav.MAV_RESULT_TEMPORARILY_REJECTED,
+                                                       mav.MAV_RESULT_DENIED, mav.MAV_RESULT_UNSUPPORTED,
+                                                       mav.MAV_RESULT_FAILED)
+FORCE_MAGIC = 21196  # MAV_CMD_COMPONENT_ARM_DISARM param2 that forces (common.xml)
+STATE_NO_MISSION, STATE_NOT_STARTED, STATE_ACTIVE, STATE_PAUSED, STATE_COMPLETE = 1, 2, 3, 4, 5
 
 
 @dataclass(frozen=True)
 class VehicleParams:
     system: int = 1
     component: int = 1
-    telemetry_hz: float = 10.0
-    """LOCAL_POSITION_NED, ATTITUDE, GLOBAL_POSITION_INT per second of simulated time."""
+    flavour: str = "ardupilot"
+    """"ardupilot" (ArduCopter conventions: item 0 is home, custom modes by number) or "px4"."""
     heartbeat_hz: float = 1.0
+    status_hz: float = 2.0
+    """SYS_STATUS, GPS_RAW_INT, EXTENDED_SYS_STATE, MISSION_CURRENT per second."""
+    position_hz: float = 10.0
+    """GLOBAL_POSITION_INT, LOCAL_POSITION_NED per second."""
+    attitude_hz: float = 10.0
+    speed: float | None = None
+    """None: lockstep; else times real time."""
+    landed_height: float = 0.05
+    """Metres above the ground where the body rests when landed (the mission loop's landing height)."""
+    takeoff_alt: float = 0.3
+    """Metres above home for a take-off that names no altitude."""
+    rtl_alt: float | None = None
+    """Metres above home RTL climbs to before flying home (None: stays at its altitude)."""
+    max_items: int = 1000
+    """A limit of our own; a real autopilot's depends on its storage."""
+    poll_every: int = 4
+    """Physics steps between reads of the link while flying."""
 
 
 class SimVehicle:
-    """Serve MAVLink on ``conn`` (a pymavlink connection) for a body flying in ``world``.
+    """Serve MAVLink on ``conn`` (a pymavlink connection) for ``body`` flying in ``world`` (None: protocol only).
 
-    ``camera(world, body) -> frame`` renders a capture (injected; flight does not know the camera's scene).
+    ``home``: the geodetic point of world (0, 0, 0); ``home_enu`` (3,) metres world the vehicle's home
+    (default: below the body at the landed height); ``fence`` the geofence targets must lie in;
+    ``camera(world, body) -> frame`` renders a capture.
     """
 
-    def __init__(self, conn, world, body, home: Home, limits: Limits, camera=None, params: VehicleParams = VehicleParams()):
-        self.conn, self.world, self.body, self.home, self.limits = conn, world, body, home, limits
-        self.camera, self.p = camera, params
+    def __init__(self, conn, world, body, home: Home, limits: Limits, camera=None, params: VehicleParams = VehicleParams(),
+                 fence: Geofence | None = None, home_enu=None, fly_params: FlyParams = FlyParams()):
+        self.conn, self.world, self.body, self.origin, self.limits = conn, world, body, home, limits
+        self.camera, self.p, self.fence, self.fly_params = camera, params, fence, fly_params
         conn.mav.srcSystem, conn.mav.srcComponent = params.system, params.component
-        self.ctl = GeometricController(body.p) if body is not None else None  # None: protocol only
-        self.mission: list[MissionItem] = []
-        self._upload: dict | None = None
-        self._upload_done = False
-        self.armed, self.mode = False, "GUIDED"
-        self.current = 0
-        self.sim_t = 0.0
-        self._next_tel = self._next_hb = 0.0
+        self.flavour = FLAVOURS[params.flavour]
+        self.ctl = GeometricController(body.p) if body is not None else None
+        start = body.state().position if body is not None else np.zeros(3)
+        if home_enu is None:
+            home_enu = start - [0.0, 0.0, params.landed_height] if body is not None else start
+        self.home_enu = np.asarray(home_enu, float)
+        self.landed = body is None or start[2] <= self.home_enu[2] + params.landed_height + 0.01
+        self.armed = self.crashed = False
+        self.mode: Mode = self.flavour.mode(self.flavour.boot_mode)
+        self.server = MissionServer(conn.mav, self._check_item, self.statustext, self._on_mission,
+                                    fence_items=lambda: [fence.as_fence_item(home)] if fence else [],
+                                    timeouts=TransferTimeouts(), max_items=params.max_items, can_clear=self._can_clear)
+        self.streams = tm.Streams(params.heartbeat_hz, params.status_hz, params.position_hz, params.attitude_hz)
+        self.t = 0.0
+        self._anchor = (time.monotonic(), 0.0)
+        self.current, self.mission_state = 0, STATE_NO_MISSION
+        self.pilot = Pilot(self)
+        self.interrupt = False
         self.captures: list = []
         self.guided_target = None
         self.setpoints_received = 0
         self.reached: list[int] = []
+        self.statustexts: list[tuple[int, str]] = []
         self.flown = 0.0
+        self.flight_seconds = 0.0
+        self.path: list = []
         self.status = "IDLE"
         self.finished = threading.Event()
         self._stop = threading.Event()
+        self._text_id = 0
+
+    # ------------------------------------------------------------------ state
+    @property
+    def mission(self) -> list[MissionItem]:
+        return self.server.mission
+
+    @property
+    def behaviour(self) -> Behaviour:
+        return self.mode.behaviour
+
+    def place(self) -> Place:
+        return Place(self.origin, tuple(self.home_enu))
+
+    def _home_slot(self, seq: int) -> bool:
+        return self.flavour.name == "ardupilot" and seq == 0
+
+    def _check_item(self, so_far, it: MissionItem):
+        return check_item(it, self.place(), self.fence, self.p.landed_height, home_slot=self._home_slot(it.seq))
+
+    def _can_clear(self):
+        if self.flavour.name == "ardupilot" and self.armed and self.behaviour == Behaviour.MISSION and not self.landed:
+            return "mission cannot be cleared while flying it in AUTO"
+        return None
+
+    def _on_mission(self, items):
+        self.current = 1 if self.flavour.name == "ardupilot" and len(items) > 1 else 0
+        self.mission_state = STATE_NOT_STARTED if items else STATE_NO_MISSION
+        self.pilot.reset_mission()
+        self.interrupt = self.behaviour == Behaviour.MISSION
+        self.status = "IDLE" if self.status in ("COMPLETED", "IDLE") else self.status
+
+    def snapshot(self, state=None) -> tm.Snapshot:
+        if state is None and self.body is not None:
+            state = self.body.state()
+        if state is None:
+            pos, vel, q, om = self.home_enu, np.zeros(3), np.array([0, 0, 0, 1.0]), np.zeros(3)
+        else:
+            pos, vel, q, om = state.position, state.velocity, state.quat_xyzw, state.omega
+        b = self.behaviour
+        flags = (mav.MAV_MODE_FLAG_GUIDED_ENABLED if b not in (Behaviour.MANUAL,) else 0) | (
+            mav.MAV_MODE_FLAG_AUTO_ENABLED if b in (Behaviour.MISSION, Behaviour.RTL, Behaviour.LAND, Behaviour.TAKEOFF) else 0)
+        status = (mav.MAV_STATE_EMERGENCY if self.crashed else mav.MAV_STATE_ACTIVE if self.armed
+                  else mav.MAV_STATE_STANDBY)
+        return tm.Snapshot(self.t, pos, vel, q, om, self.armed, self.mode.custom_mode, flags, status,
+                           self.pilot.landed_state(), self.home_enu, self.current, len(self.mission), self.mission_state,
+                           b == Behaviour.MISSION)
 
     # ---------------------------------------------------------------- sending
-    def _boot_ms(self) -> int:
-        return int(self.sim_t * 1000)
+    def statustext(self, severity: int, text: str) -> None:
+        """STATUSTEXT, in 50-character chunks (MAVLink 2 id / chunk_seq) when longer."""
+        self.statustexts.append((severity, text))
+        raw = text.encode("ascii", "replace")
+        chunks = [raw[k:k + 50] for k in range(0, len(raw), 50)] or [b""]
+        self._text_id = (self._text_id % 65535) + 1 if len(chunks) > 1 else self._text_id
+        for k, c in enumerate(chunks):
+            self.conn.mav.statustext_send(severity, c, self._text_id if len(chunks) > 1 else 0, k)
 
-    def _heartbeat(self):
-        base = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mav.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
-        state = mav.MAV_STATE_ACTIVE if self.armed else mav.MAV_STATE_STANDBY
-        self.conn.mav.heartbeat_send(mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_ARDUPILOTMEGA, base,
-                                     COPTER_MODES[self.mode], state)
-        self.conn.mav.sys_status_send(0, 0, 0, 0, 12600, -1, -1, 0, 0, 0, 0, 0, 0)
+    def send_message(self, name: str, snap: tm.Snapshot | None = None) -> bool:
+        snap = snap or self.snapshot()
+        m = self.conn.mav
+        send = {"HEARTBEAT": lambda: tm.send_heartbeat(m, snap, self.flavour.autopilot),
+                "SYS_STATUS": lambda: tm.send_sys_status(m, snap), "GPS_RAW_INT": lambda: tm.send_gps_raw(m, snap, self.origin),
+                "GLOBAL_POSITION_INT": lambda: tm.send_position(m, snap, self.origin),
+                "LOCAL_POSITION_NED": lambda: None,  # sent with GLOBAL_POSITION_INT
+                "ATTITUDE": lambda: tm.send_attitude(m, snap), "HOME_POSITION": lambda: tm.send_home(m, snap, self.origin),
+                "EXTENDED_SYS_STATE": lambda: tm.send_extended_state(m, snap),
+                "MISSION_CURRENT": lambda: tm.send_mission_current(m, snap),
+                "AUTOPILOT_VERSION": lambda: tm.send_autopilot_version(m, self.flavour.name, self.p.system)}.get(name)
+        if send is None:
+            return False
+        send()
+        return True
 
-    def _telemetry(self, pos, vel, quat):
-        n, e, d = enu_to_ned(pos)
-        vn, ve, vd = enu_to_ned(vel)
-        self.conn.mav.local_position_ned_send(self._boot_ms(), n, e, d, vn, ve, vd)
-        rot = Rotation.from_quat(quat).as_matrix()
-        yaw = np.arctan2(rot[1, 0], rot[0, 0])
-        roll = np.arctan2(rot[2, 1], rot[2, 2])
-        pitch = -np.arcsin(np.clip(rot[2, 0], -1, 1))
-        # FLU/ENU -> FRD/NED: roll same, pitch and yaw rates flip, heading from north
-        self.conn.mav.attitude_send(self._boot_ms(), roll, -pitch, np.radians(90) - yaw, 0, 0, 0)
-        lat, lon, alt = enu_to_geodetic(pos, self.home)
-        self.conn.mav.global_position_int_send(self._boot_ms(), int(lat * 1e7), int(lon * 1e7),
-                                               int((self.home.alt + alt) * 1000), int(alt * 1000),
-                                               int(ve * 100), int(vn * 100), int(-vd * 100),
-                                               int(((90 - np.degrees(yaw)) % 360) * 100))
+    def stream(self, state=None) -> None:
+        due = self.streams.due_now(self.t)
+        if due:
+            snap = self.snapshot(state)
+            for name in due:
+                self.send_message(name, snap)
 
-    def _periodic(self, force: bool = False):
-        if force or self.sim_t >= self._next_hb:
-            self._heartbeat()
-            self._next_hb = self.sim_t + 1.0 / self.p.heartbeat_hz
-        if self.body is None:
+    # ----------------------------------------------------------------- clock
+    def reanchor(self) -> None:
+        self._anchor = (time.monotonic(), self.t)
+
+    def pace(self, t: float) -> None:
+        """Sleep until the wall clock catches up with vehicle time ``t`` (paced runs only)."""
+        if self.p.speed is None:
             return
-        s = self.body.state()
-        if force or self.sim_t >= self._next_tel:
-            self._telemetry(s.position, s.velocity, s.quat_xyzw)
-            self._next_tel = self.sim_t + 1.0 / self.p.telemetry_hz
+        wall0, t0 = self._anchor
+        ahead = wall0 + (t - t0) / self.p.speed - time.monotonic()
+        if ahead > 0.002:
+            time.sleep(ahead)
+        elif ahead < -0.25:  # the machine cannot keep up: carry on from here rather than sprint to catch up
+            self.reanchor()
 
-    def _replay_telemetry(self, log):
-        """Telemetry at the stated rate over a flown stretch (sim time), then a heartbeat."""
-        step = 1.0 / self.p.telemetry_hz
-        for k in range(len(log.t)):
-            if log.t[k] >= self._next_tel:
-                self.sim_t = float(log.t[k])
-                self._telemetry(log.position[k], log.velocity[k], log.quat_xyzw[k])
-                self._next_tel = self.sim_t + step
-            if log.t[k] >= self._next_hb:
-                self.sim_t = float(log.t[k])
-                self._heartbeat()
-                self._next_hb = self.sim_t + 1.0 / self.p.heartbeat_hz
+    def _idle_clock(self) -> None:
+        wall0, t0 = self._anchor
+        self.t = t0 + (time.monotonic() - wall0) * (self.p.speed or 1.0)
 
     # -------------------------------------------------------------- receiving
-    def _ack(self, command, result):
-        self.conn.mav.command_ack_send(command, result)
-
-    def _mission_ack(self, result=mav.MAV_MISSION_ACCEPTED):
-        self.conn.mav.mission_ack_send(255, 0, result, mav.MAV_MISSION_TYPE_MISSION)
-
-    def handle(self, m) -> None:
-        t = m.get_type()
-        if t == "BAD_DATA":
-            return
-        if hasattr(m, "target_system") and m.target_system not in (0, self.p.system):
-            return
-        if t == "MISSION_COUNT":
-            self._upload = {"n": int(m.count), "items": []}
-            self._upload_done = False
-            if m.count == 0:
-                self.mission, self._upload, self._upload_done = [], None, True
-                self._mission_ack()
-            else:
-                self.conn.mav.mission_request_int_send(255, 0, 0, mav.MAV_MISSION_TYPE_MISSION)
-        elif t in ("MISSION_ITEM_INT", "MISSION_ITEM") and self.status != "EXECUTING":
-            if self._upload is None:
-                if self._upload_done:
-                    self._mission_ack()  # our ACK was lost: say it again
-                return
-            up = self._upload
-            seq = int(m.seq)
-            if seq == len(up["items"]):
-                up["items"].append(MissionItem(seq, int(m.frame), int(m.command), float(m.param1), float(m.param2),
-                                               float(m.param3), float(m.param4), int(m.x), int(m.y), float(m.z),
-                                               int(m.current), int(m.autocontinue)))
-            if len(up["items"]) == up["n"]:
-                self.mission, self._upload, self._upload_done = up["items"], None, True  # applied only now
-                self.current = 0
-                self._mission_ack()
-            else:
-                self.conn.mav.mission_request_int_send(255, 0, len(up["items"]), mav.MAV_MISSION_TYPE_MISSION)
-        elif t == "MISSION_REQUEST_LIST":
-            self.conn.mav.mission_count_send(255, 0, len(self.mission), mav.MAV_MISSION_TYPE_MISSION)
-        elif t in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
-            if 0 <= m.seq < len(self.mission):
-                it = self.mission[m.seq]
-                self.conn.mav.mission_item_int_send(255, 0, it.seq, it.frame, it.command, it.current, it.autocontinue,
-                                                    it.param1, it.param2, it.param3, it.param4, it.x, it.y, it.z,
-                                                    mav.MAV_MISSION_TYPE_MISSION)
-        elif t == "MISSION_CLEAR_ALL":
-            self.mission, self.current = [], 0
-            self._mission_ack()
-        elif t == "COMMAND_LONG":
-            self._command(m)
-        elif t == "SET_POSITION_TARGET_LOCAL_NED" and self.mode == "GUIDED" and self.armed:
-            # the latest offboard setpoint (ENU position, ENU yaw); flown by fly_guided()
-            self.guided_target = (ned_to_enu([m.x, m.y, m.z]), heading_deg_to_yaw_enu(np.degrees(m.yaw)))
-            self.setpoints_received += 1
-
-    def _command(self, m):
-        c = int(m.command)
-        if c == mav.MAV_CMD_COMPONENT_ARM_DISARM:
-            self.armed = m.param1 > 0.5
-            self._ack(c, mav.MAV_RESULT_ACCEPTED)
-        elif c == mav.MAV_CMD_DO_SET_MODE:
-            mode = MODE_NAMES.get(int(m.param2))
-            if mode is None:
-                self._ack(c, mav.MAV_RESULT_UNSUPPORTED)
-                return
-            if mode == "AUTO" and not self.mission:
-                self._ack(c, mav.MAV_RESULT_DENIED)
-                return
-            self.mode = mode
-            self._ack(c, mav.MAV_RESULT_ACCEPTED)
-        else:
-            self._ack(c, mav.MAV_RESULT_UNSUPPORTED)
-
     def poll(self, timeout: float = 0.0) -> None:
         while True:
             m = self.conn.recv_match(blocking=timeout > 0, timeout=timeout)
             if m is None:
-                return
+                break
             self.handle(m)
             timeout = 0.0
+        self.server.tick()
 
-    # -------------------------------------------------------------- executing
-    def _target_enu(self, it: MissionItem) -> np.ndarray:
-        if it.frame == FRAME_GLOBAL_RELATIVE_ALT_INT:
-            return geodetic_to_enu(np.array([it.x / 1e7, it.y / 1e7, it.z]), self.home)
-        return ned_to_enu(np.array([it.x / 1e4, it.y / 1e4, it.z]))
+    def handle(self, m) -> None:
+        from leafnbv.flight.mavlink import vehicle_commands as vc
 
-    def _fly_to(self, target: np.ndarray, yaw: float, pitch: float) -> bool:
-        s = self.body.state()
-        rot = s.rotation
-        a = Waypoint(s.position, float(np.arctan2(rot[1, 0], rot[0, 0])), self.body.gimbal_target)
-        log = fly(self.world, self.body, [plan_leg(a, Waypoint(target, yaw, pitch), self.limits)], self.ctl, FlyParams(),
-                  t0=self.sim_t)
-        self.flown += log.flown_length
-        self._replay_telemetry(log)
-        self.sim_t = float(log.t[-1]) if len(log.t) else self.sim_t
-        self.path.append(log.position)
-        if log.status != OK:
-            self.status = f"{log.status}: {log.hit}"
-        return log.status == OK
+        t = m.get_type()
+        if t == "BAD_DATA" or (m.get_srcSystem(), m.get_srcComponent()) == (self.p.system, self.p.component):
+            return
+        if getattr(m, "target_system", 0) not in (0, self.p.system):
+            return
+        if getattr(m, "target_component", 0) not in (0, self.p.component):
+            return
+        if self.server.handle(m):
+            return
+        if t in ("COMMAND_LONG", "COMMAND_INT"):
+            vc.command(self, m)
+        elif t == "SET_MODE":
+            mode = self.flavour.by_custom(int(m.custom_mode))
+            if mode is not None:
+                self.set_mode(mode)
+        elif t == "MISSION_SET_CURRENT":
+            self.set_current(int(m.seq))
+        elif t in ("SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT"):
+            vc.setpoint(self, m)
+        elif t == "REQUEST_DATA_STREAM":
+            self.streams.request_stream(int(m.req_stream_id), int(m.req_message_rate), bool(m.start_stop))
+        elif t in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET"):
+            vc.params(self, m)
+        elif t == "TIMESYNC" and m.tc1 == 0:
+            self.conn.mav.timesync_send(int(time.monotonic() * 1e9), m.ts1)
 
-    def execute(self) -> None:
-        """Run the stored mission to its end (called once armed in AUTO)."""
-        self.status, self.path = "EXECUTING", []
-        pitch = self.body.gimbal_target
-        ground = getattr(getattr(self.world, "plant", None), "ground_z", 0.0) or 0.0
-        for k, it in enumerate(self.mission):
-            self.current = k
-            self.conn.mav.mission_current_send(k)
-            self.poll()
-            ok = True
-            if it.command == CMD_DO_MOUNT_CONTROL:
-                pitch = -np.radians(it.param1)
-                self.body.set_gimbal(pitch)
-            elif it.command in (CMD_NAV_WAYPOINT, CMD_NAV_TAKEOFF):
-                s = self.body.state()
-                target = self._target_enu(it)
-                if it.command == CMD_NAV_TAKEOFF:
-                    target = np.array([s.position[0], s.position[1], self._target_enu(it)[2]])
-                rot = s.rotation
-                yaw = heading_deg_to_yaw_enu(it.param4) if it.command == CMD_NAV_WAYPOINT else float(np.arctan2(rot[1, 0], rot[0, 0]))
-                ok = self._fly_to(target, yaw, pitch)
-            elif it.command == CMD_NAV_LAND:
-                s = self.body.state()
-                rot = s.rotation
-                ok = self._fly_to(np.array([s.position[0], s.position[1], ground + 0.05]),
-                                  float(np.arctan2(rot[1, 0], rot[0, 0])), pitch)
-                self.armed = False
-            elif it.command == CMD_IMAGE_START_CAPTURE:
-                self._capture(int(it.param4))
-            if not ok:
-                break
-            self.reached.append(k)
-            self.conn.mav.mission_item_reached_send(k)
-        if self.status == "EXECUTING":
-            self.status = "COMPLETED"
-        self.mode = "LAND" if self.status == "COMPLETED" else self.mode
-        self._periodic(force=True)
-        self.finished.set()
+    # ------------------------------------------------------------ state changes
+    def set_mode(self, mode: Mode) -> int:
+        """Switch mode if the vehicle can be in it now; a MAV_RESULT."""
+        b = mode.behaviour
+        if b == Behaviour.MANUAL and not self.landed:
+            self.statustext(SEVERITY_WARNING, f"{mode.name} needs a pilot: refused in flight")
+            return TEMP_REJECTED
+        if b == Behaviour.MISSION and not self.flyable_items():
+            self.statustext(SEVERITY_WARNING, f"{mode.name}: no mission")
+            return DENIED
+        if b == Behaviour.TAKEOFF and not self.armed:
+            self.statustext(SEVERITY_WARNING, "take-off: arm first")
+            return TEMP_REJECTED
+        if mode != self.mode:
+            self.mode = mode
+            self.interrupt = True
+            if b == Behaviour.TAKEOFF:
+                self.pilot.request_takeoff(None)
+            if b == Behaviour.MISSION and self.mission_state == STATE_COMPLETE:
+                self.set_current(1 if self.flavour.name == "ardupilot" else 0)
+            if b == Behaviour.MISSION and self.mission_state == STATE_PAUSED:
+                self.mission_state = STATE_ACTIVE
+            elif self.mission_state == STATE_ACTIVE and b != Behaviour.MISSION:
+                self.mission_state = STATE_PAUSED
+            self.statustext(SEVERITY_INFO, f"mode {mode.name}")
+        return ACCEPTED
 
-    def _capture(self, index: int) -> None:
-        frame = self.camera(self.world, self.body) if self.camera is not None else None
-        self.captures.append(frame)
-        s = self.body.state()
-        lat, lon, alt = enu_to_geodetic(s.position, self.home)
-        q = s.quat_xyzw
-        self.conn.mav.camera_image_captured_send(self._boot_ms(), int(time.time() * 1e6), 0, int(lat * 1e7), int(lon * 1e7),
-                                                 int((self.home.alt + alt) * 1000), int(alt * 1000),
-                                                 [float(q[3]), float(q[0]), float(q[1]), float(q[2])], index, 1,
-                                                 f"depth://capture_{index:03d}".encode())
-
-    def fly_guided(self) -> bool:
-        """Fly to the latest GUIDED setpoint (lockstep); False if there is none or the flight failed."""
-        if self.guided_target is None or self.body is None:
+    def set_current(self, seq: int) -> bool:
+        if not 0 <= seq < len(self.mission):
+            self.statustext(SEVERITY_ERROR, f"no mission item {seq}")
             return False
-        pos, yaw = self.guided_target
-        self.guided_target = None
-        return self._fly_to(np.asarray(pos, float), yaw, self.body.gimbal_target)
+        self.current = seq
+        self.pilot.reset_mission()
+        if self.mission_state == STATE_COMPLETE:
+            self.mission_state = STATE_NOT_STARTED
+        self.interrupt = self.behaviour == Behaviour.MISSION
+        self.send_message("MISSION_CURRENT")
+        return True
 
+    def flyable_items(self) -> list[MissionItem]:
+        return [it for it in self.mission if not self._home_slot(it.seq)]
+
+    def arm(self, arm: bool, force: bool = False) -> int:
+        if arm:
+            if self.crashed:
+                self.statustext(SEVERITY_ERROR, "arming refused: the vehicle crashed")
+                return FAILED
+            if self.behaviour in (Behaviour.RTL, Behaviour.LAND) and self.landed:
+                self.statustext(SEVERITY_WARNING, f"arming refused in {self.mode.name}")
+                return TEMP_REJECTED
+            if not self.armed and self.landed and self.body is not None:
+                self.home_enu = self.body.state().position - [0.0, 0.0, self.p.landed_height]
+            self.interrupt = self.interrupt or not self.armed
+            self.armed = True
+            return ACCEPTED
+        if self.armed and not self.landed:
+            self.statustext(SEVERITY_WARNING, "disarm refused in flight: land first")
+            return TEMP_REJECTED if not force else DENIED
+        self.interrupt = self.interrupt or self.armed
+        self.armed = False
+        return ACCEPTED
+
+    def target_of(self, frame: int, x: int, y: int, z: float) -> np.ndarray:
+        """(3,) ENU of a position given as a MISSION_ITEM_INT would carry it."""
+        return target_enu(MissionItem(0, frame, 16, x=x, y=y, z=z), self.place())
+
+    # ---------------------------------------------------------------- serving
     def serve(self, wall_timeout: float = 120.0) -> None:
-        """Answer the link until the mission has been executed (or ``wall_timeout`` s pass or stop())."""
+        """Answer the link and fly until ``stop()`` (or ``wall_timeout`` s of wall time)."""
         end = time.monotonic() + wall_timeout
-        next_idle_hb = 0.0
+        self.reanchor()
         while not self._stop.is_set() and time.monotonic() < end:
-            if time.monotonic() >= next_idle_hb:  # simulated time stands still while idle: beat on wall time
-                self._periodic(force=True)
-                next_idle_hb = time.monotonic() + 1.0 / self.p.heartbeat_hz
-            self.poll(timeout=0.02)
-            if self.armed and self.mode == "AUTO" and self.mission and self.status == "IDLE" and self.body is not None:
-                self.execute()
-                # keep answering (download after the flight, final heartbeats) until told to stop
-            elif self.armed and self.mode == "GUIDED" and self.guided_target is not None and self.body is not None:
-                self.path = getattr(self, "path", [])
-                self.fly_guided()
+            self._idle_clock()
+            self.stream()
+            self.poll(timeout=0.01)
+            if self.pilot.act():
+                self.reanchor()
         self.finished.set()
 
     def stop(self) -> None:
         self._stop.set()
+
+    # -------------------------------------------------- compatibility helpers
+    def fly_guided(self) -> bool:
+        """Fly to the latest GUIDED setpoint now; False if there is none or the flight failed."""
+        return self.pilot.fly_guided()
+

@@ -48,11 +48,12 @@ def mission(n_views=3):
 
 
 def test_mission_layout():
+    """As Mission Planner writes it: home at 0, take-off at 1, the waypoints as given, landing last."""
     it = mission(2)
     cmds = [i.command for i in it]
-    assert cmds[0] == CMD_NAV_TAKEOFF and cmds[-1] == CMD_NAV_LAND
-    assert cmds.count(CMD_IMAGE_START_CAPTURE) == 2 and cmds.count(CMD_NAV_WAYPOINT) == 3  # 2 views + return
-    assert [i.seq for i in it] == list(range(len(it))) and it[0].current == 1
+    assert cmds[0] == CMD_NAV_WAYPOINT and it[0].frame == 0 and cmds[1] == CMD_NAV_TAKEOFF and cmds[-1] == CMD_NAV_LAND
+    assert cmds.count(CMD_IMAGE_START_CAPTURE) == 2 and cmds.count(CMD_NAV_WAYPOINT) == 3  # home + 2 views
+    assert [i.seq for i in it] == list(range(len(it))) and it[0].current == 1 and it[1].current == 0
 
 
 @pytest.mark.parametrize("frame", ["global", "local"])
@@ -138,7 +139,7 @@ def test_upload_download_survive_faults(faults):
     assert all(a.same_as(b) for a, b in zip(items, lk.vehicle.mission))
 
 
-def test_vehicle_that_stops_answering_mid_upload(monkeypatch):
+def test_vehicle_that_stops_answering_mid_upload():
     lk = Link()
     try:
         first = mission(2)
@@ -149,8 +150,9 @@ def test_vehicle_that_stops_answering_mid_upload(monkeypatch):
         def stall(m):
             if m.get_type() == "MISSION_ITEM_INT":
                 seen["n"] += 1
-                if seen["n"] > 5:
-                    return  # goes silent after five items
+                if seen["n"] > 5:  # after five items the vehicle goes silent: it reads and sends nothing
+                    lk.vehicle.poll = lambda timeout=0.0: time.sleep(timeout)
+                    return
             real(m)
 
         lk.vehicle.handle = stall
@@ -158,6 +160,50 @@ def test_vehicle_that_stops_answering_mid_upload(monkeypatch):
             lk.link.upload(sixty_items())
         # nothing half-applied: the vehicle still holds the first mission
         assert len(lk.vehicle.mission) == len(first) and all(a.same_as(b) for a, b in zip(first, lk.vehicle.mission))
+    finally:
+        lk.close()
+
+
+def test_ground_station_that_goes_silent_mid_upload_is_cancelled():
+    """The vehicle re-requests the missing item every 250 ms and after 5 retries cancels with
+    MAV_MISSION_OPERATION_CANCELLED and a STATUSTEXT, keeping its previous mission; a new upload then works."""
+    lk = Link()
+    try:
+        first = mission(2)
+        lk.link.upload(first)
+        items = sixty_items()
+        gcs = lk.gcs
+        gcs.mav.mission_count_send(1, 1, len(items), 0)
+        requests, ack, texts = [], None, []
+        end = time.monotonic() + 10
+        while time.monotonic() < end and ack is None:
+            m = gcs.recv_match(type=["MISSION_REQUEST_INT", "MISSION_ACK", "STATUSTEXT"], blocking=True, timeout=0.2)
+            if m is None:
+                continue
+            if m.get_type() == "MISSION_REQUEST_INT":
+                requests.append((time.monotonic(), m.seq, m.target_system, m.target_component))
+                if m.seq < 3 and len(requests) == m.seq + 1:  # answer items 0..2 once, then say nothing
+                    it = items[m.seq]
+                    gcs.mav.mission_item_int_send(1, 1, it.seq, it.frame, it.command, it.current, it.autocontinue,
+                                                  it.param1, it.param2, it.param3, it.param4, it.x, it.y, it.z, 0)
+            elif m.get_type() == "MISSION_ACK":
+                ack = m
+            else:
+                texts.append(m.text)
+        assert ack is not None and ack.type == mavutil.mavlink.MAV_MISSION_OPERATION_CANCELLED
+        assert (ack.target_system, ack.target_component) == (255, 190)
+        stalled = [r for r in requests if r[1] == 3]
+        assert len(stalled) == 6  # the first request and 5 retries
+        gaps = np.diff([r[0] for r in stalled])
+        assert np.all(gaps > 0.2) and np.all(gaps < 1.0)
+        assert all(r[2:] == (255, 190) for r in requests)
+        time.sleep(0.3)
+        while gcs.recv_match(type="STATUSTEXT", blocking=False) is not None or False:
+            pass
+        assert any("timed out" in t for _, t in lk.vehicle.statustexts)
+        assert len(lk.vehicle.mission) == len(first)
+        lk.link.upload(items)
+        assert len(lk.vehicle.mission) == 60
     finally:
         lk.close()
 
@@ -175,7 +221,7 @@ def test_a_late_ack_mid_upload_does_not_end_it():
             if m.get_type() == "MISSION_ITEM_INT":
                 seen["n"] += 1
                 if seen["n"] == 5:
-                    lk.vehicle._mission_ack()  # the stale one, just before the real request for item 5
+                    lk.vehicle.server._ack((255, 190), 0)  # a stale ACCEPTED, just before the real request for item 5
             real(m)
 
         lk.vehicle.handle = late_ack
@@ -204,7 +250,7 @@ def test_tlog_reads_back_with_mavutil(tmp_path):
         kinds.append(m.get_type())
     for k in ("HEARTBEAT", "MISSION_COUNT", "MISSION_REQUEST_INT", "MISSION_ITEM_INT", "MISSION_ACK", "COMMAND_LONG", "COMMAND_ACK"):
         assert k in kinds, k
-    assert lk.vehicle.armed and lk.vehicle.mode == "GUIDED"
+    assert lk.vehicle.armed and lk.vehicle.mode.name == "GUIDED"
 
 
 def test_auto_without_a_mission_is_refused():
