@@ -59,6 +59,12 @@ class PlantBodies:
     ground_z: float
 
 
+def ground_height(cloud: PlantCloud) -> float:
+    """Where the world's ground plane goes, metres: the median height of the table points, else the cloud's lowest."""
+    table = cloud.points[cloud.class_ids == TABLE]
+    return float(np.median(table[:, 2])) if len(table) else float(cloud.points[:, 2].min())
+
+
 class SimWorld:
     """One pybullet client and the bodies in it.  Use as ``with SimWorld(...) as w:``."""
 
@@ -155,8 +161,7 @@ class SimWorld:
             body_organ[uid] = (cls, inst)
         ground_z = float("nan")
         if self.params.ground:
-            table = cloud.points[cloud.class_ids == TABLE]
-            ground_z = float(np.median(table[:, 2])) if len(table) else float(cloud.points[:, 2].min())
+            ground_z = ground_height(cloud)
             self.add_ground(ground_z)
         self.plant = PlantBodies(body_leaf, body_organ, tuple(meshes), ground_z)
         return self.plant

@@ -235,7 +235,7 @@ class GroundLink:
             m = self._exchange(f"mission download (item {seq} of {c.count})",
                                lambda seq=seq: self.conn.mav.mission_request_int_send(self.ts, self.tc, seq,
                                                                                        mav.MAV_MISSION_TYPE_MISSION),
-                               "MISSION_ITEM_INT", cond=lambda r, seq=seq: int(r.seq) == seq)
+                               "MISSION_ITEM_INT", cond=lambda r, seq=seq: int(r.seq) == seq, timeout=self.p.item_timeout)
             items.append(MissionItem(int(m.seq), int(m.frame), int(m.command), float(m.param1), float(m.param2),
                                      float(m.param3), float(m.param4), int(m.x), int(m.y), float(m.z), int(m.current),
                                      int(m.autocontinue)))

@@ -37,7 +37,7 @@ from leafnbv.flight.fly import FlyParams
 from leafnbv.flight.mavlink import telemetry as tm
 from leafnbv.flight.mavlink.frames import Home
 from leafnbv.flight.mavlink.items import Geofence, Place, check_item, target_enu
-from leafnbv.flight.mavlink.mission import MissionItem
+from leafnbv.flight.mavlink.mission import MissionItem, is_home_item
 from leafnbv.flight.mavlink.mission_server import (SEVERITY_ERROR, SEVERITY_INFO, SEVERITY_WARNING, MissionServer,
                                                    TransferTimeouts)
 from leafnbv.flight.mavlink.modes import FLAVOURS, Behaviour, Mode
@@ -137,8 +137,13 @@ class SimVehicle:
     def _home_slot(self, seq: int) -> bool:
         return self.flavour.name == "ardupilot" and seq == 0
 
+    def is_home_position(self, it: MissionItem) -> bool:
+        """A Mission Planner home line (item 0, global NAV_WAYPOINT) within 0.5 m of our home."""
+        return is_home_item(it) and bool(np.linalg.norm(target_enu(it, self.place()) - self.home_enu) < 0.5)
+
     def _check_item(self, so_far, it: MissionItem):
-        return check_item(it, self.place(), self.fence, self.p.landed_height, home_slot=self._home_slot(it.seq))
+        home = self._home_slot(it.seq) or self.is_home_position(it)  # PX4 skips such an item 0 when it flies
+        return check_item(it, self.place(), self.fence, self.p.landed_height, home_slot=home)
 
     def _can_clear(self):
         if self.flavour.name == "ardupilot" and self.armed and self.behaviour == Behaviour.MISSION and not self.landed:

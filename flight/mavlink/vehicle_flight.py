@@ -20,7 +20,7 @@ from leafnbv.flight.fly import COLLISION, DIVERGED, OK, FlightStatus, fly
 from leafnbv.flight.mavlink import telemetry as tm
 from leafnbv.flight.mavlink.frames import enu_to_geodetic, heading_deg_to_yaw_enu
 from leafnbv.flight.mavlink.items import Kind, command_name, has_position, kind_of, target_enu
-from leafnbv.flight.mavlink.mission import MissionItem, is_home_item
+from leafnbv.flight.mavlink.mission import MissionItem
 from leafnbv.flight.mavlink.modes import Behaviour
 from leafnbv.flight.trajectory import TrajectoryError, Waypoint, plan_leg
 
@@ -260,7 +260,7 @@ class Pilot:
             v.current = 1
             v.send_message("MISSION_CURRENT")
             return True
-        if it.seq == 0 and is_home_item(it) and self._is_home(it):
+        if it.seq == 0 and v.is_home_position(it):
             v.statustext(SEVERITY_INFO, "item 0 is the home position: skipped")
             self._advance(it)
             return True
@@ -281,11 +281,6 @@ class Pilot:
         if outcome == "ok":
             self._advance(it)
         return True
-
-    def _is_home(self, it: MissionItem) -> bool:
-        v = self.v
-        p = target_enu(it, v.place())
-        return bool(np.linalg.norm(p - v.home_enu) < 0.5)
 
     def _target(self, it: MissionItem) -> np.ndarray:
         v = self.v

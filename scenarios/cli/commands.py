@@ -164,10 +164,25 @@ def mavlink_dry_run(a) -> dict:
 
     out = Path(a.out or f"runs/dry_run_{Path(a.scenario).stem}")
     s = dry_run(a.scenario, out, a.connect, Faults(loss=a.loss, duplicate=a.duplicate, reorder=a.reorder),
-                overrides=a.set or [])
+                overrides=a.set or [], flavour=a.flavour)
     print(f"dry-run: {s['items_reached']}/{s['mission_items']} items reached, {s['captures_made'] or s['captures_reported']} "
           f"captures; planned {s['planned_path_m']:.3f} m, flown {s['flown_path_telemetry_m']:.3f} m (telemetry); "
           f"tlog {s['tlog']}")
+    return s
+
+
+def mavlink_serve(a) -> dict:
+    from leafnbv.scenarios.config.schema import ConfigError
+    from leafnbv.scenarios.mavlink.serve import serve
+
+    if not 0 < a.speed <= 100:
+        raise ConfigError(f"--speed {a.speed:g}: must be > 0 and <= 100 (times real time)")
+    if a.duration is not None and a.duration <= 0:
+        raise ConfigError(f"--duration {a.duration:g}: must be > 0 seconds")
+    out = Path(a.out or f"runs/serve_{Path(a.scenario).stem}")
+    s = serve(a.scenario, a.connect, out, a.speed, a.flavour, overrides=a.set or [], duration=a.duration)
+    print(f"stopped ({s['stopped_by']}): {s['vehicle_status']}, {s['items_reached']} items reached, "
+          f"{s['captures']} captures, flown {s['flown_m']:.3f} m; tlog {s['tlog']}")
     return s
 
 

@@ -103,7 +103,7 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE")
     rp.set_defaults(func=commands.report)
 
-    mv = sub.add_parser("mavlink", help="MAVLink: export a planned scan, dry-run it against a (simulated) vehicle")
+    mv = sub.add_parser("mavlink", help="MAVLink: export a planned scan, serve a simulated vehicle, dry-run a scan")
     mvs = mv.add_subparsers(dest="mavlink_cmd", required=True)
     ex = mvs.add_parser("export", help="write the scenario's planned scan as a QGC WPL 110 mission")
     ex.add_argument("scenario")
@@ -118,9 +118,24 @@ def build_parser() -> argparse.ArgumentParser:
     dr.add_argument("--loss", type=float, default=0.0, help="drop this fraction of packets each way")
     dr.add_argument("--duplicate", type=float, default=0.0)
     dr.add_argument("--reorder", type=float, default=0.0)
+    dr.add_argument("--flavour", choices=["ardupilot", "px4"], default=None,
+                    help="the simulated vehicle's autopilot flavour (default: the scenario's [mavlink] flavour)")
     dr.add_argument("--out", default=None)
     dr.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE")
     dr.set_defaults(func=commands.mavlink_dry_run)
+    sv = mvs.add_parser("serve", help="a simulated vehicle for any ground station (QGroundControl, Mission Planner, "
+                        "MAVProxy, MAVSDK), flying in real time until Ctrl-C")
+    sv.add_argument("scenario")
+    sv.add_argument("--connect", default="udpout:127.0.0.1:14550",
+                    help="where to talk: udpout:HOST:PORT (a ground station listening, e.g. QGroundControl on 14550; "
+                    "the default), udpin:HOST:PORT (wait for one), tcpin:HOST:PORT")
+    sv.add_argument("--speed", type=float, default=1.0, help="times real time (default 1; e.g. 4 flies four times faster)")
+    sv.add_argument("--flavour", choices=["ardupilot", "px4"], default=None,
+                    help="announce as ArduCopter or PX4 (default: the scenario's [mavlink] flavour)")
+    sv.add_argument("--duration", type=float, default=None, help="stop after this many seconds (default: until Ctrl-C)")
+    sv.add_argument("--out", default=None, help="folder for serve.tlog, serve.json, mission.waypoints")
+    sv.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE")
+    sv.set_defaults(func=commands.mavlink_serve)
 
     d = sub.add_parser("demo", help="plant-layer demo: describe, mesh and validate the bundled plant")
     d.add_argument("--out", default="runs/demo")

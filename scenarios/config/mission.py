@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-from typing import Annotated
+from typing import Annotated, Literal
 
 from leafnbv.planner.methods import POLICY_METHODS, PolicyMethod
 from leafnbv.planner.views import BUDGET_NAMES, BudgetName, CylinderParams
@@ -91,6 +91,30 @@ class OutputSection:
 
 
 @dataclass(frozen=True)
+class MavlinkSection:
+    """How ``leafnbv mavlink serve`` / ``export`` / ``dry-run`` present the scan to MAVLink ground stations."""
+
+    home_lat: Annotated[float, Range(ge=-90, le=90, why="degrees")] = 52.2385
+    """Latitude of the world origin (the plant's base), degrees."""
+    home_lon: Annotated[float, Range(ge=-180, le=180, why="degrees")] = -0.5683
+    home_alt: Annotated[float, Range(ge=-430, le=9000, why="metres above mean sea level, Dead Sea to Everest")] = 30.0
+    flavour: Literal["ardupilot", "px4"] = "ardupilot"
+    """Which autopilot the simulated vehicle announces itself as (HEARTBEAT, modes, item 0 as home)."""
+    system_id: Annotated[int, Range(ge=1, le=250, why="MAVLink system id; 251-255 are ground stations by custom")] = 1
+    heartbeat_hz: Annotated[float, Range(gt=0, le=10)] = 1.0
+    status_hz: Annotated[float, Range(gt=0, le=50)] = 2.0
+    """SYS_STATUS, GPS_RAW_INT, EXTENDED_SYS_STATE, MISSION_CURRENT per second."""
+    position_hz: Annotated[float, Range(gt=0, le=100)] = 10.0
+    """GLOBAL_POSITION_INT and LOCAL_POSITION_NED per second."""
+    attitude_hz: Annotated[float, Range(gt=0, le=100)] = 10.0
+    geofence_margin: Annotated[float, Range(ge=0.05, le=10, why="metres")] = 0.3
+    """The fence is the cylinder around the plant holding every candidate view, home and the RTL
+    altitude, widened by this margin; targets outside it are refused."""
+    rtl_clearance: Annotated[float, Range(ge=0, le=2, why="metres")] = 0.1
+    """RTL climbs to this far above the plant's top (plus the routing clearance) before flying home."""
+
+
+@dataclass(frozen=True)
 class MissionScenario:
     seed: Annotated[int, Range(ge=0)] = 0
     """Seeds sensor noise and wind."""
@@ -103,6 +127,7 @@ class MissionScenario:
     routing: RoutingSection = field(default_factory=RoutingSection)
     metrics: MetricsSection = field(default_factory=MetricsSection)
     output: OutputSection = field(default_factory=OutputSection)
+    mavlink: MavlinkSection = field(default_factory=MavlinkSection)
 
     def __post_init__(self):
         from leafnbv.sim.quadrotor import PRESETS
@@ -143,7 +168,7 @@ class ClosedLoopGrid:
     def missions(self) -> list[tuple[dict, MissionScenario]]:
         """``(axes, mission)`` for every plant x budget x method of the grid."""
         shared = {f.name: getattr(self, f.name) for f in dataclasses.fields(MissionScenario)
-                  if f.name not in ("plant", "planner")}
+                  if f.name not in ("plant", "planner", "mavlink")}
         g = self.planner
         out = []
         for name, plant in self.plant_sections():

@@ -1,4 +1,4 @@
-"""A scenario's planned scan as routed waypoints, and ``leafnbv mavlink export``: the scan as a QGC WPL 110 file.
+"""A scenario's planned scan as routed waypoints, its home pad and geofence, and ``leafnbv mavlink export``.
 
 The scan is the scenario's planner run offline on HPR visibility over
 routed costs (the same candidates, vehicle and routes a mission flies), its
@@ -11,7 +11,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from leafnbv.flight.mavlink.frames import Home
+from leafnbv.flight.mavlink.items import Geofence
 from leafnbv.flight.mavlink.mission import build_mission, write_wpl
 from leafnbv.flight.trajectory import Waypoint
 from leafnbv.scenarios.config.mission import MissionScenario, load_scenario
@@ -52,12 +55,52 @@ def plan_scan(s: MissionScenario, cloud) -> Scan:
     return Scan(tuple(points), tuple(is_view), tuple(seq), geo)
 
 
-def export(scenario_path, out: Path, frame: str = "global", home: Home = Home(), overrides=()) -> dict:
-    """Write the planned scan as a QGC WPL 110 mission."""
+def origin_of(s: MissionScenario) -> Home:
+    """The geodetic point of the world origin, from the scenario's ``[mavlink]`` section."""
+    m = s.mavlink
+    return Home(m.home_lat, m.home_lon, m.home_alt)
+
+
+def home_of(scan: Scan, cloud) -> np.ndarray:
+    """(3,) metres world: the home pad the vehicle starts from and lands on, on the ground below s1."""
+    from leafnbv.sim.plant.cloud import PLANT_CLASSES, TABLE
+    from leafnbv.sim.world import ground_height
+
+    first = np.asarray(scan.points[0].position, float)
+    return np.array([first[0], first[1], ground_height(cloud.crop_classes(PLANT_CLASSES + (TABLE,)))])
+
+
+def rtl_alt_of(s: MissionScenario, scan: Scan, home_enu) -> float:
+    """Metres above home an RTL climbs to: over the plant's top by the routing and RTL clearances."""
+    top = float(scan.geo.model.points[:, 2].max())
+    return top + s.routing.clearance + s.mavlink.rtl_clearance - float(home_enu[2])
+
+
+def geofence_of(s: MissionScenario, scan: Scan, home_enu) -> Geofence:
+    """The cylinder around the plant holding every candidate view, the scan, home and the RTL altitude,
+    widened by ``[mavlink] geofence_margin``."""
+    pts = np.array([w.position for w in scan.geo.waypoints] + [p.position for p in scan.points] + [home_enu], float)
+    centre = np.asarray(scan.geo.cands.centre[:2], float)
+    margin = s.mavlink.geofence_margin
+    radius = float(np.hypot(*(pts[:, :2] - centre).T).max()) + margin
+    top = max(float(pts[:, 2].max()), float(home_enu[2]) + rtl_alt_of(s, scan, home_enu))
+    return Geofence((float(centre[0]), float(centre[1])), radius, float(home_enu[2]) - 0.01, top + margin)
+
+
+def scan_mission(s: MissionScenario, cloud, frame: str = "global"):
+    """``(scan, home_enu, items)``: the planned scan and its mission, home at item 0, take-off at 1."""
+    scan = plan_scan(s, cloud)
+    home_enu = home_of(scan, cloud)
+    items = build_mission(list(scan.points), origin_of(s), frame, is_view=list(scan.is_view), home_enu=home_enu)
+    return scan, home_enu, items
+
+
+def export(scenario_path, out: Path, frame: str = "global", overrides=()) -> dict:
+    """Write the planned scan as a QGC WPL 110 mission as Mission Planner writes one (home on line 0)."""
     _, s = load_scenario(scenario_path, overrides)
-    scan = plan_scan(s, load_cloud(s.plant))
-    items = build_mission(list(scan.points), home, frame, is_view=list(scan.is_view))
+    scan, home_enu, items = scan_mission(s, load_cloud(s.plant), frame)
     write_wpl(items, out)
-    north, east = home.degE7_step_m()
+    north, east = origin_of(s).degE7_step_m()
     return {"file": str(out), "items": len(items), "views": list(scan.sequence), "frame": frame,
+            "home_enu_m": [round(float(v), 4) for v in home_enu],
             "degE7_step_north_mm": round(north * 1e3, 2), "degE7_step_east_mm": round(east * 1e3, 2)}

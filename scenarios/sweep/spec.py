@@ -93,6 +93,7 @@ def _identity(config: dict) -> dict:
     content (the same plant under another path is the same run; an edited file is a new one) and the
     generator settings a file plant does not use left out."""
     c = json.loads(json.dumps(config))
+    c.get("scenario", {}).pop("mavlink", None)  # how MAVLink presents a scan changes no result of a run
     if "plant" in c and "file" in c["plant"]:  # offline
         c["plant"] = {"name": c["plant"]["name"], "sha256": file_digest(c["plant"]["file"])}
         c.get("scenario", c)["plants"].pop("seed", None)  # a run's config, or a prepared plant's key

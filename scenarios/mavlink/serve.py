@@ -1,0 +1,98 @@
+"""``leafnbv mavlink serve``: the scenario's simulated vehicle as a MAVLink autopilot for any ground station.
+
+The vehicle stands landed on the scan's home pad beside the plant, in the
+pybullet world of the scenario (plant meshes, ground, depth camera), and
+flies whatever a ground station asks of it, in real time (``--speed`` for
+faster), until Ctrl-C.  It announces itself as ArduCopter or PX4
+(``[mavlink] flavour`` or ``--flavour``), keeps a geofence around the plant,
+and writes a tlog of both directions and a ``serve.json`` summary.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+
+import numpy as np
+
+from leafnbv.flight.mavlink.link import Tlog, attach_tlog, open_connection
+from leafnbv.flight.mavlink.vehicle import SimVehicle, VehicleParams
+from leafnbv.atomicio import write_json_atomic
+from leafnbv.scenarios.config.mission import MissionScenario, load_scenario
+from leafnbv.scenarios.mavlink.scan import Scan, geofence_of, origin_of, rtl_alt_of, scan_mission
+from leafnbv.scenarios.mission.run import load_cloud
+
+
+def vehicle_params(s: MissionScenario, speed: float | None, flavour: str | None = None) -> VehicleParams:
+    m = s.mavlink
+    return VehicleParams(system=m.system_id, component=1, flavour=flavour or m.flavour, heartbeat_hz=m.heartbeat_hz,
+                         status_hz=m.status_hz, position_hz=m.position_hz, attitude_hz=m.attitude_hz, speed=speed)
+
+
+def build_vehicle(s: MissionScenario, cloud, scan: Scan, home_enu, conn, world, params: VehicleParams,
+                  seed: int) -> SimVehicle:
+    """The simulated vehicle landed on ``home_enu`` in ``world`` (the plant loaded), serving ``conn``."""
+    from leafnbv.scenarios.mission.loop import intrinsics_of
+    from leafnbv.sim.camera import NoiseModel, render
+    from leafnbv.sim.plant.cloud import PLANT_CLASSES, TABLE
+    from leafnbv.sim.quadrotor import QuadrotorBody
+    from leafnbv.flight.route_plan import limits_of
+
+    world.load_plant(cloud.crop_classes(PLANT_CLASSES + (TABLE,)))
+    home_enu = np.asarray(home_enu, float)
+    start = scan.points[0]
+    body = QuadrotorBody(world, scan.geo.vehicle, home_enu + [0.0, 0.0, params.landed_height], start.yaw)
+    body.set_gimbal(0.0)
+    k = intrinsics_of(s)
+    rng = np.random.default_rng(seed)
+    noise = NoiseModel(sigma_per_m2=s.camera.sigma_per_m2) if s.camera.noise else None
+    params = dataclasses.replace(params, rtl_alt=rtl_alt_of(s, scan, home_enu))
+    return SimVehicle(conn, world, body, origin_of(s), limits_of(scan.geo.vehicle),
+                      camera=lambda w, b: render(w, b.camera_pose(), k, noise, rng), params=params,
+                      fence=geofence_of(s, scan, home_enu), home_enu=home_enu)
+
+
+def serve(scenario_path, connect: str, out: Path, speed: float = 1.0, flavour: str | None = None, overrides=(),
+          duration: float | None = None, on_ready=None) -> dict:
+    """Serve until Ctrl-C (or ``duration`` s of wall time); returns (and writes) what happened."""
+    from leafnbv.flight.mavlink.mission import write_wpl
+    from leafnbv.sim.world import SimWorld
+
+    t0 = time.perf_counter()
+    _, s = load_scenario(scenario_path, overrides)
+    cloud = load_cloud(s.plant)
+    scan, home_enu, items = scan_mission(s, cloud)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_wpl(items, out / "mission.waypoints")  # the scan a ground station can load and fly here
+    params = vehicle_params(s, speed, flavour)
+    conn = open_connection(connect, params.system, params.component)
+    tlog = Tlog(out / "serve.tlog")
+    attach_tlog(conn, tlog)
+    interrupted = False
+    with SimWorld() as world:
+        v = build_vehicle(s, cloud, scan, home_enu, conn, world, params, s.seed)
+        print(f"serving a simulated {params.flavour} vehicle (system {params.system}) on {connect} at "
+              f"{speed:g}x real time; the scan is in {out / 'mission.waypoints'}; Ctrl-C stops", flush=True)
+        if on_ready is not None:
+            on_ready(v)
+        try:
+            v.serve(wall_timeout=float("inf") if duration is None else duration)
+        except KeyboardInterrupt:
+            interrupted = True
+        finally:
+            v.stop()
+            tlog.close()
+            conn.close()
+        summary = {
+            "connect": connect, "flavour": params.flavour, "speed": speed, "stopped_by": "Ctrl-C" if interrupted
+            else "duration", "vehicle_status": v.status, "mode": v.mode.name, "armed": v.armed, "crashed": v.crashed,
+            "landed": v.landed, "mission_items": len(v.mission), "items_reached": len(v.reached),
+            "captures": len(v.captures), "flown_m": v.flown, "flight_seconds": v.flight_seconds,
+            "vehicle_seconds": v.t, "wall_seconds": time.perf_counter() - t0,
+            "statustexts": [t for _, t in v.statustexts][-50:], "tlog": str(out / "serve.tlog"),
+            "mission_file": str(out / "mission.waypoints"),
+        }
+    write_json_atomic(out / "serve.json", summary)
+    return summary
