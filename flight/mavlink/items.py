@@ -71,7 +71,12 @@ NOT_SKIPPABLE = {192: "DO_REPOSITION", 191: "DO_GO_AROUND", 200: "DO_CONTROL_VID
 def command_name(command: int) -> str:
     if command in COMMANDS:
         return COMMANDS[command][0]
-    return NOT_SKIPPABLE.get(command, f"command {command}")
+    if command in NOT_SKIPPABLE:
+        return NOT_SKIPPABLE[command]
+    from pymavlink import mavutil
+
+    e = mavutil.mavlink.enums["MAV_CMD"].get(command)
+    return e.name.removeprefix("MAV_CMD_") if e is not None and not e.name.endswith("ENUM_END") else f"command {command}"
 
 
 def kind_of(command: int) -> Kind | None:

@@ -23,6 +23,7 @@ fence and rally uploads are refused as unsupported.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -49,9 +50,9 @@ class TransferTimeouts:
 def item_from_message(m) -> MissionItem:
     """A MISSION_ITEM_INT, or a (deprecated, float) MISSION_ITEM scaled into MISSION_ITEM_INT units."""
     x, y = m.x, m.y
-    if m.get_type() == "MISSION_ITEM":
+    if m.get_type() == "MISSION_ITEM":  # floats: NaN means "unused" / "here", read as 0
         s = 1e7 if m.frame in GLOBAL_FRAMES else 1e4 if m.frame == FRAME_LOCAL_NED else 1.0
-        x, y = round(float(x) * s), round(float(y) * s)
+        x, y = (round(float(c) * s) if math.isfinite(c) and abs(c * s) < 2**31 else 0 for c in (x, y))
     return MissionItem(int(m.seq), int(m.frame), int(m.command), float(m.param1), float(m.param2), float(m.param3),
                        float(m.param4), int(x), int(y), float(m.z), int(m.current), int(m.autocontinue))
 

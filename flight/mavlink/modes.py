@@ -20,6 +20,7 @@ This module needs no pymavlink.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from enum import Enum
 
@@ -93,10 +94,10 @@ class Flavour:
 
     def decode_set_mode(self, param1: float, param2: float, param3: float) -> Mode | None:
         """The mode MAV_CMD_DO_SET_MODE (or SET_MODE) asks for, None if it names none of ours."""
-        if not int(param1) & MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+        if not all(map(math.isfinite, (param1, param2))) or not int(param1) & MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             return None
         if self.autopilot == MAV_AUTOPILOT_PX4:
-            main, sub = int(param2), int(param3)
+            main, sub = int(param2), int(param3) if math.isfinite(param3) else 0
             m = self.by_custom(px4_custom_mode(main, sub))
             if m is None and main == 4 and sub == 0:  # AUTO without a sub mode: PX4 takes it as HOLD
                 m = self.by_custom(px4_custom_mode(4, 3))

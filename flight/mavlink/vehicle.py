@@ -36,8 +36,8 @@ from leafnbv.flight.control import GeometricController
 from leafnbv.flight.fly import FlyParams
 from leafnbv.flight.mavlink import telemetry as tm
 from leafnbv.flight.mavlink.frames import Home
-from leafnbv.flight.mavlink.items import Geofence, Place, check_item, target_enu
-from leafnbv.flight.mavlink.mission import MissionItem, is_home_item
+from leafnbv.flight.mavlink.items import Geofence, Place, check_item, has_position, target_enu
+from leafnbv.flight.mavlink.mission import MissionItem
 from leafnbv.flight.mavlink.mission_server import (SEVERITY_ERROR, SEVERITY_INFO, SEVERITY_WARNING, MissionServer,
                                                    TransferTimeouts)
 from leafnbv.flight.mavlink.modes import FLAVOURS, Behaviour, Mode
@@ -138,11 +138,13 @@ class SimVehicle:
         return self.flavour.name == "ardupilot" and seq == 0
 
     def is_home_position(self, it: MissionItem) -> bool:
-        """A Mission Planner home line (item 0, global NAV_WAYPOINT) within 0.5 m of our home."""
-        return is_home_item(it) and bool(np.linalg.norm(target_enu(it, self.place()) - self.home_enu) < 0.5)
+        """A home line: a global NAV_WAYPOINT within 0.1 m of our home.  Mission Planner writes one as
+        line 0; MAVSDK's Mission Planner importer adds its own home item before it, so it can come as 1."""
+        return (it.command == 16 and it.frame in (0, 5) and has_position(it)
+                and bool(np.linalg.norm(target_enu(it, self.place()) - self.home_enu) < 0.1))
 
     def _check_item(self, so_far, it: MissionItem):
-        home = self._home_slot(it.seq) or self.is_home_position(it)  # PX4 skips such an item 0 when it flies
+        home = self._home_slot(it.seq) or self.is_home_position(it)  # skipped when flown: it is where we start
         return check_item(it, self.place(), self.fence, self.p.landed_height, home_slot=home)
 
     def _can_clear(self):
@@ -236,8 +238,6 @@ class SimVehicle:
         self.server.tick()
 
     def handle(self, m) -> None:
-        from leafnbv.flight.mavlink import vehicle_commands as vc
-
         t = m.get_type()
         if t == "BAD_DATA" or (m.get_srcSystem(), m.get_srcComponent()) == (self.p.system, self.p.component):
             return
@@ -245,6 +245,14 @@ class SimVehicle:
             return
         if getattr(m, "target_component", 0) not in (0, self.p.component):
             return
+        try:
+            self._dispatch(m, t)
+        except (ValueError, OverflowError) as exc:  # a value from the link we cannot use: say so, keep serving
+            self.statustext(SEVERITY_WARNING, f"{t} ignored: {exc}"[:100])
+
+    def _dispatch(self, m, t: str) -> None:
+        from leafnbv.flight.mavlink import vehicle_commands as vc
+
         if self.server.handle(m):
             return
         if t in ("COMMAND_LONG", "COMMAND_INT"):

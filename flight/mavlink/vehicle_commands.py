@@ -45,10 +45,19 @@ def _position(v, m, is_int: bool, amsl_default: bool) -> np.ndarray | None:
     return p
 
 
+def _i(x: float, default: int = 0) -> int:
+    """A float parameter as an integer; NaN (PX4 and MAVSDK send it for "unused") and infinities give ``default``."""
+    return int(x) if math.isfinite(x) else default
+
+
 def command(v, m) -> None:
     c = int(m.command)
     is_int = m.get_type() == "COMMAND_INT"
-    result = _run(v, m, c, is_int)
+    try:
+        result = _run(v, m, c, is_int)
+    except (ValueError, OverflowError) as exc:  # a value we cannot read (out of range, not a number where one is needed)
+        v.statustext(SEVERITY_WARNING, f"command {c}: bad parameter ({exc})"[:100])
+        result = DENIED
     v.conn.mav.command_ack_send(c, result, 0, 0, m.get_srcSystem(), m.get_srcComponent())
 
 
@@ -56,7 +65,7 @@ def _run(v, m, c: int, is_int: bool) -> int:
     p1, p2, p3, p4 = m.param1, m.param2, m.param3, m.param4
     f = v.flavour
     if c == mav.MAV_CMD_COMPONENT_ARM_DISARM:
-        return v.arm(p1 > 0.5, force=int(p2) == 21196)
+        return v.arm(p1 > 0.5, force=_i(p2) == 21196)
     if c == mav.MAV_CMD_DO_SET_MODE:
         mode = f.decode_set_mode(p1, p2, p3)
         if mode is None:
@@ -67,12 +76,12 @@ def _run(v, m, c: int, is_int: bool) -> int:
         if not v.flyable_items():
             v.statustext(SEVERITY_WARNING, "mission start: no mission")
             return DENIED
-        first = int(p1)
+        first = _i(p1)
         if first > 0 and not v.set_current(first):
             return DENIED
         return v.set_mode(f.for_role(Behaviour.MISSION))
     if c == mav.MAV_CMD_DO_SET_MISSION_CURRENT:
-        return ACCEPTED if v.set_current(int(p1)) else DENIED
+        return ACCEPTED if v.set_current(_i(p1, -1)) else DENIED
     if c == mav.MAV_CMD_NAV_TAKEOFF:
         if not v.armed:
             v.statustext(SEVERITY_WARNING, "take-off: arm first")
@@ -98,7 +107,7 @@ def _run(v, m, c: int, is_int: bool) -> int:
     if c == mav.MAV_CMD_NAV_RETURN_TO_LAUNCH:
         return v.set_mode(f.for_role(Behaviour.RTL))
     if c == mav.MAV_CMD_DO_PAUSE_CONTINUE:
-        if int(p1) == 0:
+        if _i(p1, 1) == 0:
             return v.set_mode(f.for_role(Behaviour.HOLD))
         return v.set_mode(f.for_role(Behaviour.MISSION))
     if c == mav.MAV_CMD_DO_REPOSITION:
@@ -115,7 +124,7 @@ def _run(v, m, c: int, is_int: bool) -> int:
         v.interrupt = True
         return ACCEPTED
     if c == mav.MAV_CMD_DO_SET_HOME:
-        if int(p1) == 1:
+        if _i(p1) == 1:
             v.home_enu = v.snapshot().position - ([0, 0, v.p.landed_height] if v.landed else [0, 0, 0])
         else:
             p = _position(v, m, is_int, amsl_default=True)
@@ -129,13 +138,13 @@ def _run(v, m, c: int, is_int: bool) -> int:
             v.pilot.pitch_target = -math.radians(p1)
         return ACCEPTED
     if c == mav.MAV_CMD_REQUEST_MESSAGE:
-        return _request_message(v, int(p1))
+        return _request_message(v, _i(p1, -1))
     if c == mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
         return _request_message(v, 148)
     if c == mav.MAV_CMD_GET_HOME_POSITION:
         return _request_message(v, 242)
     if c == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
-        return ACCEPTED if v.streams.set_interval(int(p1), p2) else UNSUPPORTED
+        return ACCEPTED if math.isfinite(p2) and v.streams.set_interval(_i(p1, -1), p2) else UNSUPPORTED
     return UNSUPPORTED
 
 

@@ -30,6 +30,10 @@ GROUNDED = (Kind.TAKEOFF, Kind.GIMBAL, Kind.JUMP, Kind.SET_HOME, Kind.SKIP, Kind
 """Items that may run while landed without a take-off first."""
 
 
+def _i(x: float, default: int = 0) -> int:
+    return int(x) if math.isfinite(x) else default
+
+
 def _yaw(state) -> float:
     r = state.rotation
     return float(np.arctan2(r[1, 0], r[0, 0]))
@@ -207,10 +211,10 @@ class Pilot:
     def act(self) -> bool:
         """Do the one thing the mode asks for now; True if something was flown or executed."""
         v = self.v
-        if v.body is None or v.crashed or not v.armed:
+        b = v.behaviour
+        if v.body is None or v.crashed or (not v.armed and b != Behaviour.MISSION):
             return False
         v.interrupt = False
-        b = v.behaviour
         if b == Behaviour.MISSION:
             return self._mission_step()
         if self.takeoff_alt is not None and b in (Behaviour.GUIDED, Behaviour.TAKEOFF):
@@ -253,6 +257,9 @@ class Pilot:
         if v.mission_state == STATE_COMPLETE or v.current >= len(items) or self._loiter_seq == v.current:
             return False
         it = items[v.current]
+        if not v.armed:  # landed by the mission: the items after the landing that need no flight still run
+            if v.mission_state != STATE_ACTIVE or kind_of(it.command) not in (Kind.SKIP, Kind.GIMBAL, Kind.SET_HOME):
+                return False
         v.mission_state = STATE_ACTIVE
         if v.status == "IDLE" or v.status == "COMPLETED":
             v.status = "EXECUTING"
@@ -260,8 +267,8 @@ class Pilot:
             v.current = 1
             v.send_message("MISSION_CURRENT")
             return True
-        if it.seq == 0 and v.is_home_position(it):
-            v.statustext(SEVERITY_INFO, "item 0 is the home position: skipped")
+        if v.is_home_position(it):
+            v.statustext(SEVERITY_INFO, f"item {it.seq} is the home position: skipped")
             self._advance(it)
             return True
         kind = kind_of(it.command)
@@ -310,7 +317,7 @@ class Pilot:
         if kind == Kind.RTL:
             return self.rtl() if not v.landed else "ok"
         if kind == Kind.DELAY:
-            if it.param1 < 0:
+            if not it.param1 >= 0:  # negative (a time of day) or NaN
                 v.statustext(SEVERITY_INFO, f"item {it.seq}: NAV_DELAY to a time of day skipped")
                 return "ok"
             return self.hover(it.param1, v.body.state().position) if not v.landed else "ok"
@@ -319,17 +326,17 @@ class Pilot:
                 self.pitch_target = -math.radians(it.param1)
             return "ok"
         if kind == Kind.CAPTURE:
-            return self._capture(int(it.param4) if it.param4 > 0 else len(v.captures) + 1)
+            return self._capture(_i(it.param4) if it.param4 > 0 else len(v.captures) + 1)
         if kind == Kind.JUMP:
-            left = self._jumps.get(it.seq, int(it.param2))
-            if left != 0 and 0 <= int(it.param1) < len(v.mission):
+            left = self._jumps.get(it.seq, _i(it.param2))
+            if left != 0 and 0 <= _i(it.param1, -1) < len(v.mission):
                 self._jumps[it.seq] = left - 1 if left > 0 else left
-                v.current = int(it.param1)
+                v.current = _i(it.param1)
                 v.send_message("MISSION_CURRENT")
                 return "jumped"
             return "ok"
         if kind == Kind.SET_HOME:
-            if int(it.param1) == 1 or not has_position(it):
+            if _i(it.param1) == 1 or not has_position(it):
                 here = v.body.state().position
                 v.home_enu = here - ([0.0, 0.0, v.p.landed_height] if v.landed else [0.0, 0.0, 0.0])
             else:
