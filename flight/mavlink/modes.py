@@ -130,6 +130,7 @@ FLAVOURS = {"ardupilot": ARDUPILOT, "px4": PX4}
 
 
 def flavour_of(autopilot: int) -> Flavour:
-    """The flavour a HEARTBEAT's ``autopilot`` field announces (anything not PX4 is taken as ArduPilot's
-    numbering, as MAVProxy does)."""
-    return PX4 if autopilot == MAV_AUTOPILOT_PX4 else ARDUPILOT
+    """The flavour a HEARTBEAT's ``autopilot`` field announces: ArduPilot's for ``ARDUPILOTMEGA``, PX4's
+    for anything else.  MAVSDK's own autopilot-side server plugins announce ``MAV_AUTOPILOT_GENERIC`` (0)
+    and use PX4's mode numbers (seen on the wire with mavsdk 4.1: custom_mode 0x03040000, AUTO.LOITER)."""
+    return ARDUPILOT if autopilot == MAV_AUTOPILOT_ARDUPILOTMEGA else PX4

@@ -97,7 +97,7 @@ class SimVehicle:
         if home_enu is None:
             home_enu = start - [0.0, 0.0, params.landed_height] if body is not None else start
         self.home_enu = np.asarray(home_enu, float)
-        self.landed = body is None or start[2] <= self.home_enu[2] + params.landed_height + 0.01
+        self.landed = bool(body is None or start[2] <= self.home_enu[2] + params.landed_height + 0.01)
         self.armed = self.crashed = False
         self.mode: Mode = self.flavour.mode(self.flavour.boot_mode)
         self.server = MissionServer(conn.mav, self._check_item, self.statustext, self._on_mission,

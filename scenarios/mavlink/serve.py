@@ -87,9 +87,10 @@ def serve(scenario_path, connect: str, out: Path, speed: float = 1.0, flavour: s
             conn.close()
         summary = {
             "connect": connect, "flavour": params.flavour, "speed": speed, "stopped_by": "Ctrl-C" if interrupted
-            else "duration", "vehicle_status": v.status, "mode": v.mode.name, "armed": v.armed, "crashed": v.crashed,
-            "landed": v.landed, "mission_items": len(v.mission), "items_reached": len(v.reached),
-            "captures": len(v.captures), "flown_m": v.flown, "flight_seconds": v.flight_seconds,
+            else "duration", "vehicle_status": v.status, "mode": v.mode.name, "armed": bool(v.armed),
+            "crashed": bool(v.crashed),
+            "landed": bool(v.landed), "mission_items": len(v.mission), "items_reached": len(v.reached),
+            "captures": len(v.captures), "flown_m": float(v.flown), "flight_seconds": float(v.flight_seconds),
             "vehicle_seconds": v.t, "wall_seconds": time.perf_counter() - t0,
             "statustexts": [t for _, t in v.statustexts][-50:], "tlog": str(out / "serve.tlog"),
             "mission_file": str(out / "mission.waypoints"),
