@@ -6,7 +6,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.leafnbv-installed
 OUT    ?= runs/demo
 
-.PHONY: demo test bench syslibs clean
+.PHONY: demo test test-interop bench syslibs clean
 
 demo: $(STAMP)
 	$(VENV)/bin/leafnbv run scenarios/demo.toml --out $(OUT)
@@ -14,12 +14,24 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(PY) -m pytest -q
 
+# The tests against real ground stations (MAVSDK, MAVProxy) and MAVSDK's server plugins, alone; they are
+# part of `make test` too.  REPEAT=20 runs them 20 times in a row.
+REPEAT ?= 1
+test-interop: $(STAMP)
+	@for i in $$(seq $(REPEAT)); do \
+	  $(PY) -m pytest -q tests/scenarios/mavlink/test_mavsdk_interop.py \
+	    tests/scenarios/mavlink/test_mavproxy_interop.py tests/scenarios/mavlink/test_mavlink_serve.py || exit 1; \
+	done
+
 bench: $(STAMP)
 	$(PY) benchmarks/bench_plant.py
 
 $(STAMP): pyproject.toml | syslibs
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[dev,dask]'
+	@# MAVProxy for the interoperability tests, without the VTK / OpenCV / wxPython it lists for its GUI
+	@# modules: its default modules import only pymavlink, pyserial and numpy
+	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps 'mavproxy==1.8.75' 'pyserial>=3.5'
 	@touch $(STAMP)
 
 # Open3D links against libusb-1.0 (Debian/Ubuntu package libusb-1.0-0).

@@ -80,8 +80,10 @@ def send_heartbeat(m, s: Snapshot, autopilot: int) -> None:
     m.heartbeat_send(mav.MAV_TYPE_QUADROTOR, autopilot, base, s.custom_mode, s.system_status)
 
 
-def send_sys_status(m, s: Snapshot) -> None:
-    m.sys_status_send(SENSORS, SENSORS, SENSORS, 0, BATTERY_MV, -1, -1, 0, 0, 0, 0, 0, 0)
+def send_sys_status(m, s: Snapshot, fence: bool = False) -> None:
+    """With ``fence`` the GEOFENCE bit is present, enabled and healthy (the vehicle is never let out)."""
+    bits = SENSORS | (mav.MAV_SYS_STATUS_GEOFENCE if fence else 0)
+    m.sys_status_send(bits, bits, bits, 0, BATTERY_MV, -1, -1, 0, 0, 0, 0, 0, 0)
 
 
 def send_gps_raw(m, s: Snapshot, origin: Home) -> None:
@@ -155,15 +157,17 @@ class Streams:
               "LOCAL_POSITION_NED": position_hz, "ATTITUDE": attitude_hz}
         self.default = {k: 1.0 / v for k, v in hz.items()}
         self.interval: dict[str, float | None] = dict(self.default)
-        self.due: dict[str, float] = {k: 0.0 for k in hz}
+        self.due: dict[str, float] = {k: 0.0 for k in hz}  # all due at once: a new vehicle announces itself
 
-    def due_now(self, t: float) -> list[str]:
-        """Names due at vehicle time ``t`` (each then scheduled one interval on)."""
+    def due_now(self, t: float, wall: float) -> list[str]:
+        """Names due at vehicle time ``t`` (s), HEARTBEAT at wall time ``wall`` (s): ground stations judge
+        the link by heartbeats on their own clock, whatever the simulation's speed."""
         out = []
         for k, iv in self.interval.items():
-            if iv is not None and t >= self.due[k]:
+            now = wall if k == "HEARTBEAT" else t
+            if iv is not None and now >= self.due[k]:
                 out.append(k)
-                self.due[k] = self.due[k] + iv if t - self.due[k] < iv else t + iv  # no burst after a stall
+                self.due[k] = self.due[k] + iv if now - self.due[k] < iv else now + iv  # no burst after a stall
         return out
 
     def set_interval(self, msg_id: int, interval_us: float) -> bool:

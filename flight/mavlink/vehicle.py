@@ -189,7 +189,7 @@ class SimVehicle:
         snap = snap or self.snapshot()
         m = self.conn.mav
         send = {"HEARTBEAT": lambda: tm.send_heartbeat(m, snap, self.flavour.autopilot),
-                "SYS_STATUS": lambda: tm.send_sys_status(m, snap), "GPS_RAW_INT": lambda: tm.send_gps_raw(m, snap, self.origin),
+                "SYS_STATUS": lambda: tm.send_sys_status(m, snap, self.fence is not None), "GPS_RAW_INT": lambda: tm.send_gps_raw(m, snap, self.origin),
                 "GLOBAL_POSITION_INT": lambda: tm.send_position(m, snap, self.origin),
                 "LOCAL_POSITION_NED": lambda: None,  # sent with GLOBAL_POSITION_INT
                 "ATTITUDE": lambda: tm.send_attitude(m, snap), "HOME_POSITION": lambda: tm.send_home(m, snap, self.origin),
@@ -202,7 +202,7 @@ class SimVehicle:
         return True
 
     def stream(self, state=None) -> None:
-        due = self.streams.due_now(self.t)
+        due = self.streams.due_now(self.t, time.monotonic())
         if due:
             snap = self.snapshot(state)
             for name in due:

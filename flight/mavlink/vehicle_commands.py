@@ -187,7 +187,7 @@ def _param_table(v) -> list[tuple[str, float]]:
         return [("MAV_SYS_ID", float(v.p.system)), ("MIS_TAKEOFF_ALT", v.p.takeoff_alt), ("RTL_RETURN_ALT", rtl),
                 ("MPC_XY_VEL_MAX", v.limits.velocity), ("GF_MAX_HOR_DIST", fence_r)]
     return [("SYSID_THISMAV", float(v.p.system)), ("RTL_ALT", rtl * 100), ("WPNAV_SPEED", v.limits.velocity * 100),
-            ("FENCE_RADIUS", fence_r), ("FENCE_ENABLE", float(v.fence is not None))]
+            ("FENCE_RADIUS", fence_r), ("FENCE_ENABLE", float(v.fence is not None)), ("ARMING_CHECK", 1.0)]
 
 
 def params(v, m) -> None:
