@@ -229,8 +229,10 @@ class SimVehicle:
 
     # -------------------------------------------------------------- receiving
     def poll(self, timeout: float = 0.0) -> None:
+        """Handle everything waiting on the link (waiting up to ``timeout`` s for the first message)."""
         while True:
-            m = self.conn.recv_match(blocking=timeout > 0, timeout=timeout)
+            # pymavlink's recv_match gives up before reading when timeout=0: a non-blocking read needs None
+            m = self.conn.recv_match(blocking=timeout > 0, timeout=timeout if timeout > 0 else None)
             if m is None:
                 break
             self.handle(m)

@@ -153,8 +153,10 @@ class Pilot:
         return r
 
     def brake(self) -> bool:
-        self.need_brake = False
-        self.fly_to(self.v.body.state().position)
+        """Stop and hold where the body is now: the reference stays here while the controller brakes
+        (it overshoots by the stopping distance and comes back)."""
+        r = self.fly_to(self.v.body.state().position)
+        self.need_brake = r == "stopped"  # interrupted again: brake again once the new mode allows it
         return True
 
     def _ground_z(self, xy) -> float:
