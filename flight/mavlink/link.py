@@ -185,8 +185,16 @@ class GroundLink:
                              f"(last heard: {self.last_heard})")
 
     def wait_heartbeat(self, timeout: float = 10.0):
-        """The vehicle's first HEARTBEAT (from its autopilot component); sets :attr:`flavour` from it."""
-        m = self._recv("HEARTBEAT", timeout, cond=lambda h: h.get_srcComponent() == self.tc)
+        """The vehicle's first HEARTBEAT (from its autopilot component); sets :attr:`flavour` from it.
+
+        Sends our own ground-station HEARTBEAT every half second meanwhile: a vehicle listening on
+        ``udpin`` learns where we are only from what we send."""
+        end = time.monotonic() + timeout
+        m = None
+        while m is None and time.monotonic() < end:
+            self.conn.mav.heartbeat_send(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, mav.MAV_STATE_ACTIVE)
+            m = self._recv("HEARTBEAT", min(0.5, max(0.0, end - time.monotonic())),
+                           cond=lambda h: h.get_srcComponent() == self.tc)
         if m is None:
             raise MavlinkTimeout(f"no HEARTBEAT from system {self.ts} component {self.tc} within {timeout:.0f} s")
         self.flavour = flavour_of(int(m.autopilot))

@@ -73,7 +73,8 @@ def start_mission(g: GroundLink) -> None:
 
 
 def dry_run(scenario_path, out: Path, connect: str | None = None, faults: Faults = Faults(), overrides=(),
-            link: LinkParams = LinkParams(), flight_timeout: float = 300.0, flavour: str | None = None) -> dict:
+            link: LinkParams = LinkParams(), flight_timeout: float = 300.0, flavour: str | None = None,
+            heartbeat_timeout: float = 30.0) -> dict:
     """Upload, verify, arm and fly the scenario's scan over MAVLink; report what happened."""
     t0 = time.perf_counter()
     _, s = load_scenario(scenario_path, overrides)
@@ -95,7 +96,7 @@ def dry_run(scenario_path, out: Path, connect: str | None = None, faults: Faults
     gcs_faults = add_faults(gcs, faults, np.random.default_rng([s.seed, 3])) if faults.any else {}
     g = GroundLink(gcs, s.mavlink.system_id, 1, link)
     try:
-        hb = g.wait_heartbeat(30.0)
+        hb = g.wait_heartbeat(heartbeat_timeout)
         g.clear()
         t_up = time.perf_counter()
         g.upload(items)

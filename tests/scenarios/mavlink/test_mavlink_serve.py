@@ -1,0 +1,136 @@
+"""``leafnbv mavlink serve`` as a user runs it: a process on tcpin / udpin, telemetry at its rates,
+a tlog, and a clean stop on Ctrl-C (SIGINT)."""
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import pytest
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink import mavutil  # noqa: E402
+
+from leafnbv.flight.mavlink.link import GroundLink, LinkParams  # noqa: E402
+from leafnbv.scenarios.mavlink.dry_run import dry_run, free_udp_port  # noqa: E402
+
+REDUCED = ["--set", "views.n_rows=3", "--set", 'planner.budget="B1"', "--set", "camera.width=160",
+           "--set", "camera.height=90"]
+
+
+def _free_tcp_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _serve(out, connect, *extra):
+    return subprocess.Popen([sys.executable, "-m", "leafnbv.scenarios.cli", "mavlink", "serve", "demo", "--connect",
+                             connect, "--out", str(out), *extra, *REDUCED], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+
+
+def _stop(p, timeout=60):
+    p.send_signal(signal.SIGINT)
+    try:
+        out, _ = p.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        out, _ = p.communicate()
+        raise AssertionError(f"serve did not stop on SIGINT: {out[-2000:]}")
+    return p.returncode, out
+
+
+def test_serve_on_tcpin_streams_telemetry_and_stops_cleanly_on_ctrl_c(tmp_path):
+    port = _free_tcp_port()
+    out = tmp_path / "serve"
+    p = _serve(out, f"tcpin:127.0.0.1:{port}", "--flavour", "px4")
+    conn = None
+    try:
+        end = time.monotonic() + 120
+        while conn is None:  # the process plans the scan and builds its world first
+            assert p.poll() is None, p.stdout.read()
+            try:
+                conn = mavutil.mavlink_connection(f"tcp:127.0.0.1:{port}", source_system=255, source_component=190)
+            except OSError:
+                assert time.monotonic() < end, "serve never listened"
+                time.sleep(0.5)
+        g = GroundLink(conn, 1, 1, LinkParams(timeout=1.0))
+        hb = g.wait_heartbeat(30)
+        assert hb.autopilot == mavutil.mavlink.MAV_AUTOPILOT_PX4 and g.flavour.name == "px4"
+        counts, t0 = {}, time.monotonic()
+        while time.monotonic() - t0 < 4.0:  # real time (speed 1): the rates a ground station sees
+            m = conn.recv_match(blocking=True, timeout=0.05)
+            if m is not None and m.get_srcSystem() == 1:
+                counts[m.get_type()] = counts.get(m.get_type(), 0) + 1
+        assert 3 <= counts.get("HEARTBEAT", 0) <= 6  # 1 Hz
+        for kind in ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "ATTITUDE"):  # 10 Hz
+            assert 30 <= counts.get(kind, 0) <= 50, (kind, counts)
+        for kind in ("SYS_STATUS", "EXTENDED_SYS_STATE", "MISSION_CURRENT", "GPS_RAW_INT"):  # 2 Hz
+            assert 6 <= counts.get(kind, 0) <= 11, (kind, counts)
+        assert counts.get("HOME_POSITION", 0) >= 1
+    finally:
+        if conn is not None:
+            conn.close()
+        code, text = _stop(p)
+    assert code == 0, text[-2000:]
+    assert "stopped (Ctrl-C)" in text
+    summary = json.loads((out / "serve.json").read_text())
+    assert summary["stopped_by"] == "Ctrl-C" and summary["flavour"] == "px4" and summary["landed"]
+    log = mavutil.mavlink_connection(str(out / "serve.tlog"))
+    kinds = set()
+    while (m := log.recv_match()) is not None:
+        kinds.add(m.get_type())
+    assert {"HEARTBEAT", "GLOBAL_POSITION_INT", "HOME_POSITION", "EXTENDED_SYS_STATE"} <= kinds
+
+
+def test_our_dry_run_flies_against_serve_on_udpin(tmp_path):
+    """``dry-run --connect`` against the ArduPilot-style served vehicle, in real time x4."""
+    port = free_udp_port()
+    out = tmp_path / "serve"
+    p = _serve(out, f"udpin:127.0.0.1:{port}", "--speed", "4")
+    try:
+        # udpin on the vehicle: it learns where we are from the ground station's own heartbeats
+        box = {"s": dry_run("demo", tmp_path / "dry", connect=f"udpout:127.0.0.1:{port}",
+                            overrides=[a for a in REDUCED if a != "--set"], flight_timeout=120, heartbeat_timeout=120)}
+    finally:
+        code, text = _stop(p)
+    s = box["s"]
+    assert s["flavour"] == "ardupilot" and s["uploaded_equals_downloaded"] and s["last_item_reached"]
+    assert s["captures_reported"] == len(s["views"])
+    summary = json.loads((out / "serve.json").read_text())
+    assert summary["vehicle_status"] == "COMPLETED" and summary["landed"] and not summary["armed"]
+    assert code == 0
+
+
+def test_serve_refuses_bad_arguments(tmp_path, capsys):
+    from leafnbv.scenarios.cli.main import main
+
+    assert main(["mavlink", "serve", "demo", "--speed", "0"]) == 2
+    assert "--speed" in capsys.readouterr().err
+    assert main(["mavlink", "serve", "demo", "--connect", "udpin:nosuchhost.invalid:1", "--out", str(tmp_path),
+                 *REDUCED]) == 2
+    assert "cannot open MAVLink connection" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("bad", ['mavlink.flavour="inav"', "mavlink.position_hz=0.0", "mavlink.home_lat=91.0"])
+def test_mavlink_section_is_validated(tmp_path, capsys, bad):
+    from leafnbv.scenarios.cli.main import main
+
+    assert main(["mavlink", "export", "demo", "-o", str(tmp_path / "m.waypoints"), "--set", bad]) == 2
+    assert "[mavlink]" in capsys.readouterr().err
+
+
+def test_mavlink_settings_do_not_change_a_missions_run_id():
+    """[mavlink] says how a scan is presented to ground stations; a closed-loop mission's results do not
+    depend on it, so sweep stores made before the section existed keep their runs."""
+    from leafnbv.scenarios.config.mission import load_scenario
+    from leafnbv.scenarios.sweep.spec import _mission_run
+
+    _, a = load_scenario("demo")
+    _, b = load_scenario("demo", ['mavlink.flavour="px4"', "mavlink.home_lat=10.0"])
+    _, c = load_scenario("demo", ["seed=3"])
+    assert _mission_run(a, {}).id == _mission_run(b, {}).id != _mission_run(c, {}).id
