@@ -8,8 +8,8 @@ import pytest
 from leafnbv.scenarios.mavlink.dry_run import free_udp_port
 
 REDUCED = ["views.n_rows=3", 'planner.budget="B1"', "camera.width=160", "camera.height=90"]
-SPEED = 4.0
-"""Four times real time: the reduced scan (~30 s of flight) takes under 10 s and the clients' timers
+SPEED = 6.0
+"""Six times real time: the reduced scan (~30 s of flight) takes 5 s and the clients' timers
 still run at their real pace; the machine keeps up with it (benchmarks/bench_mavlink.py)."""
 
 

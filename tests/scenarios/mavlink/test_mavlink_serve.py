@@ -88,10 +88,10 @@ def test_serve_on_tcpin_streams_telemetry_and_stops_cleanly_on_ctrl_c(tmp_path):
 
 
 def test_our_dry_run_flies_against_serve_on_udpin(tmp_path):
-    """``dry-run --connect`` against the ArduPilot-style served vehicle, in real time x4."""
+    """``dry-run --connect`` against the ArduPilot-style served vehicle, at six times real time."""
     port = free_udp_port()
     out = tmp_path / "serve"
-    p = _serve(out, f"udpin:127.0.0.1:{port}", "--speed", "4")
+    p = _serve(out, f"udpin:127.0.0.1:{port}", "--speed", "6")
     try:
         # udpin on the vehicle: it learns where we are from the ground station's own heartbeats
         box = {"s": dry_run("demo", tmp_path / "dry", connect=f"udpout:127.0.0.1:{port}",
