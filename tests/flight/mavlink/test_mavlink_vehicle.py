@@ -342,3 +342,31 @@ def test_streams_follow_set_message_interval(rig):
     assert counts.get("EXTENDED_SYS_STATE", 0) >= 3 and counts.get("MISSION_CURRENT", 0) >= 3
     with pytest.raises(MavlinkRejected, match="UNSUPPORTED"):
         r.link.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, 147, 100_000)  # BATTERY_STATUS: not streamed here
+
+
+def test_never_dies_on_bad_input(rig):
+    """NaN and out-of-range values in every command we handle, in MISSION_ITEM floats and in setpoints:
+    each is answered (or ignored) and the vehicle goes on serving."""
+    r = rig()
+    nan = float("nan")
+    g = r.gcs.mav
+    for c in (400, 176, 300, 224, 22, 21, 20, 193, 192, 179, 205, 1000, 512, 520, 410, 511, 31337):
+        g.command_long_send(1, 1, c, 0, nan, nan, nan, nan, nan, nan, nan)
+        ack = r.wait_msg("COMMAND_ACK", lambda m, c=c: m.command == c)
+        assert (ack.target_system, ack.target_component) == (255, 190)
+        g.command_int_send(1, 1, 6, c, 0, 0, nan, 1e30, -1e30, nan, 2**31 - 1, -(2**31), nan)
+        r.wait_msg("COMMAND_ACK", lambda m, c=c: m.command == c)
+    g.mission_count_send(1, 1, 2, 0)
+    r.wait_msg("MISSION_REQUEST_INT")
+    g.mission_item_send(1, 1, 0, 3, 16, 0, 1, nan, nan, nan, nan, nan, 1e12, nan, 0)  # float item, NaN / huge
+    ack = r.wait_msg(["MISSION_REQUEST_INT", "MISSION_ACK"])
+    assert ack.get_type() == "MISSION_ACK" or ack.seq in (0, 1)
+    r.link.set_mode("GUIDED")
+    r.link.arm()
+    g.set_position_target_global_int_send(0, 1, 1, 6, 0, 2**31 - 1, 0, nan, 0, 0, 0, 0, 0, 0, nan, 0)
+    g.set_position_target_local_ned_send(0, 1, 1, 1, 0, 50.0, 0, -0.3, 0, 0, 0, 0, 0, 0, 0, 0)  # outside the fence
+    time.sleep(0.3)
+    assert r.thread.is_alive() and not r.v.crashed and r.v.landed
+    r.link.arm(False)
+    assert len(r.link.download()) == len(r.v.mission)  # still serving
+    assert any("geofence" in t for _, t in r.v.statustexts)

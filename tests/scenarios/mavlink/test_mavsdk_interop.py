@@ -71,6 +71,22 @@ class Client:
         self.m.destroy()
 
 
+def _commands_in_tlog(path):
+    """``(requests, acks)``: how often each (command, param1) came from MAVSDK (245), and the results sent back."""
+    from pymavlink import mavutil
+
+    log = mavutil.mavlink_connection(str(path))
+    requests, acks = {}, []
+    while (m := log.recv_match(type=["COMMAND_LONG", "COMMAND_INT", "COMMAND_ACK"])) is not None:
+        if m.get_type() == "COMMAND_ACK":
+            if m.target_system == 245:
+                acks.append((m.command, m.result))
+        elif m.get_srcSystem() == 245:
+            key = (m.command, int(m.param1) if math.isfinite(m.param1) else -1)
+            requests[key] = requests.get(key, 0) + 1
+    return requests, acks
+
+
 def _check_flown(v, home_enu, views: int):
     assert v.status == "COMPLETED" and not v.crashed and v.landed and not v.armed, (v.status, v.statustexts[-5:])
     assert len(v.captures) == views
@@ -105,6 +121,11 @@ def test_mavsdk_mission_raw_uploads_downloads_and_flies_our_waypoints(tmp_path, 
         finally:
             c.close()
         _check_flown(v, v.home_enu, views)
+    # regression for issue 12: MAVSDK asked ~450 times in 3 minutes for AUTOPILOT_VERSION and HOME_POSITION,
+    # each refused as unsupported; answered, it asks about once, and every command it sent was accepted
+    requests, acks = _commands_in_tlog(out / "serve.tlog")
+    assert 1 <= requests.get((512, 148), 0) <= 3 and 1 <= requests.get((512, 242), 0) <= 3, requests
+    assert acks and all(result == 0 for _, result in acks), acks
 
 
 def _plan_from_wpl(ours):
