@@ -113,8 +113,8 @@ def build_parser() -> argparse.ArgumentParser:
     ex.set_defaults(func=commands.mavlink_export)
     dr = mvs.add_parser("dry-run", help="upload, verify, arm and fly the scan over MAVLink")
     dr.add_argument("scenario")
-    dr.add_argument("--connect", default=None, help="an external SITL, e.g. udpin:127.0.0.1:14550 (default: start "
-                    "the simulated vehicle)")
+    dr.add_argument("--connect", default=None, help="an external vehicle (`leafnbv mavlink serve`, a SITL), e.g. "
+                    "udpin:127.0.0.1:14550 (default: start the simulated vehicle in lockstep)")
     dr.add_argument("--loss", type=float, default=0.0, help="drop this fraction of packets each way")
     dr.add_argument("--duplicate", type=float, default=0.0)
     dr.add_argument("--reorder", type=float, default=0.0)

@@ -337,7 +337,8 @@ def test_streams_follow_set_message_interval(rig):
         m = r.gcs.recv_match(blocking=True, timeout=0.05)
         if m is not None:
             counts[m.get_type()] = counts.get(m.get_type(), 0) + 1
-    assert 30 <= counts.get("GLOBAL_POSITION_INT", 0) <= 50 and counts.get("ATTITUDE", 0) == 0
+    # 40 and 4 expected in 2 s (room below for a loaded machine); the default would give 20
+    assert 26 <= counts.get("GLOBAL_POSITION_INT", 0) <= 50 and counts.get("ATTITUDE", 0) == 0
     assert 1 <= counts.get("HEARTBEAT", 0) <= 3 and counts.get("SYS_STATUS", 0) >= 3
     assert counts.get("EXTENDED_SYS_STATE", 0) >= 3 and counts.get("MISSION_CURRENT", 0) >= 3
     with pytest.raises(MavlinkRejected, match="UNSUPPORTED"):

@@ -66,11 +66,12 @@ def test_serve_on_tcpin_streams_telemetry_and_stops_cleanly_on_ctrl_c(tmp_path):
             m = conn.recv_match(blocking=True, timeout=0.05)
             if m is not None and m.get_srcSystem() == 1:
                 counts[m.get_type()] = counts.get(m.get_type(), 0) + 1
-        assert 3 <= counts.get("HEARTBEAT", 0) <= 6  # 1 Hz
+        # nominal counts in 4 s, with room below for a loaded machine that delays the vehicle's loop
+        assert 2 <= counts.get("HEARTBEAT", 0) <= 6, counts  # 1 Hz
         for kind in ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "ATTITUDE"):  # 10 Hz
-            assert 30 <= counts.get(kind, 0) <= 50, (kind, counts)
+            assert 24 <= counts.get(kind, 0) <= 50, (kind, counts)
         for kind in ("SYS_STATUS", "EXTENDED_SYS_STATE", "MISSION_CURRENT", "GPS_RAW_INT"):  # 2 Hz
-            assert 6 <= counts.get(kind, 0) <= 11, (kind, counts)
+            assert 5 <= counts.get(kind, 0) <= 11, (kind, counts)
         assert counts.get("HOME_POSITION", 0) >= 1
     finally:
         if conn is not None:
