@@ -354,7 +354,12 @@ class SimVehicle:
         self.finished.set()
 
     def stop(self) -> None:
+        """Stop serving (from any thread or a signal handler): a leg in flight stops at its next step."""
         self._stop.set()
+
+    @property
+    def stopping(self) -> bool:
+        return self._stop.is_set()
 
     # -------------------------------------------------- compatibility helpers
     def fly_guided(self) -> bool:

@@ -93,7 +93,7 @@ class Pilot:
         self._steps += 1
         if self._steps % v.p.poll_every == 0:
             v.poll()
-        return not v.interrupt
+        return not (v.interrupt or v.stopping)
 
     def fly_to(self, target, yaw: float | None = None, pitch: float | None = None, phase: str | None = None) -> str:
         """One leg to ``target`` (3,) ENU; "ok", "stopped" (interrupted), "refused" (fence) or "failed"."""
@@ -242,15 +242,18 @@ class Pilot:
 
     # ---------------------------------------------------------------- missions
     def _advance(self, it: MissionItem) -> None:
+        """Item ``it`` is done: the state changes first, then the messages that announce it."""
         v = self.v
         v.reached.append(it.seq)
-        v.conn.mav.mission_item_reached_send(it.seq)
-        if it.seq + 1 >= len(v.mission):
+        done = it.seq + 1 >= len(v.mission)
+        if done:
             v.mission_state, v.status = STATE_COMPLETE, "COMPLETED"
-            v.statustext(SEVERITY_INFO, "mission complete")
-            v.finished.set()
         else:
             v.current = it.seq + 1
+        v.conn.mav.mission_item_reached_send(it.seq)
+        if done:
+            v.statustext(SEVERITY_INFO, "mission complete")
+            v.finished.set()
         v.send_message("MISSION_CURRENT")
 
     def _mission_step(self) -> bool:

@@ -11,6 +11,8 @@ and writes a tlog of both directions and a ``serve.json`` summary.
 from __future__ import annotations
 
 import dataclasses
+import signal
+import threading
 import time
 from pathlib import Path
 
@@ -77,11 +79,24 @@ def serve(scenario_path, connect: str, out: Path, speed: float = 1.0, flavour: s
               f"{speed:g}x real time; the scan is in {out / 'mission.waypoints'}; Ctrl-C stops", flush=True)
         if on_ready is not None:
             on_ready(v)
+        # Ctrl-C asks the vehicle to stop (a leg in flight ends at its next physics step) instead of raising
+        # wherever the interpreter happens to be; a second Ctrl-C raises as usual
+        previous = None
+        if threading.current_thread() is threading.main_thread():
+            def on_sigint(signum, frame):
+                nonlocal interrupted
+                interrupted = True
+                v.stop()
+                signal.signal(signal.SIGINT, previous)
+
+            previous = signal.signal(signal.SIGINT, on_sigint)
         try:
             v.serve(wall_timeout=float("inf") if duration is None else duration)
         except KeyboardInterrupt:
             interrupted = True
         finally:
+            if previous is not None:
+                signal.signal(signal.SIGINT, previous)
             v.stop()
             tlog.close()
             conn.close()

@@ -14,7 +14,7 @@ import pytest
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
-from leafnbv.flight.mavlink.link import GroundLink, LinkParams  # noqa: E402
+from leafnbv.flight.mavlink.link import GroundLink, LinkParams, open_connection  # noqa: E402
 from leafnbv.scenarios.mavlink.dry_run import dry_run, free_udp_port  # noqa: E402
 
 REDUCED = ["--set", "views.n_rows=3", "--set", 'planner.budget="B1"', "--set", "camera.width=160",
@@ -86,6 +86,40 @@ def test_serve_on_tcpin_streams_telemetry_and_stops_cleanly_on_ctrl_c(tmp_path):
     while (m := log.recv_match()) is not None:
         kinds.add(m.get_type())
     assert {"HEARTBEAT", "GLOBAL_POSITION_INT", "HOME_POSITION", "EXTENDED_SYS_STATE"} <= kinds
+
+
+def test_ctrl_c_mid_flight_stops_at_once_and_writes_everything(tmp_path):
+    from leafnbv.flight.mavlink.mission import read_wpl
+    from leafnbv.scenarios.mavlink.dry_run import start_mission
+
+    port = free_udp_port()
+    out = tmp_path / "serve"
+    p = _serve(out, f"udpin:127.0.0.1:{port}")  # real time
+    conn = None
+    try:
+        conn = open_connection(f"udpout:127.0.0.1:{port}", 255, 190)
+        g = GroundLink(conn, 1, 1, LinkParams(timeout=1.0))
+        g.wait_heartbeat(120)  # the process plans and builds its world first
+        g.upload(read_wpl(out / "mission.waypoints"))
+        start_mission(g)
+        end = time.monotonic() + 30
+        while time.monotonic() < end:
+            m = conn.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=0.2)
+            if m is not None and m.relative_alt > 80:  # climbing through 8 cm
+                break
+        else:
+            raise AssertionError("the vehicle never took off")
+        t0 = time.monotonic()
+    finally:
+        if conn is not None:
+            conn.close()
+        code, text = _stop(p, timeout=30)
+    assert code == 0 and time.monotonic() - t0 < 10, text[-2000:]
+    summary = json.loads((out / "serve.json").read_text())
+    assert summary["stopped_by"] == "Ctrl-C" and summary["armed"] and not summary["landed"]  # stopped in the air
+    assert summary["vehicle_status"] == "EXECUTING" and 0 < summary["flight_seconds"] < 20
+    log = mavutil.mavlink_connection(str(out / "serve.tlog"))
+    assert sum(1 for _ in iter(log.recv_match, None)) > 50
 
 
 def test_our_dry_run_flies_against_serve_on_udpin(tmp_path):
