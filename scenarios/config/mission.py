@@ -232,6 +232,30 @@ def _flown_views() -> CylinderParams:
 
 
 @dataclass(frozen=True)
+class MavlinkSection:
+    """How ``leafnbv mavlink serve`` / ``export`` / ``dry-run`` present the scan to MAVLink ground stations."""
+
+    home_lat: Annotated[float, Range(ge=-90, le=90, why="degrees")] = 52.2385
+    """Latitude of the world origin (the plant's base), degrees."""
+    home_lon: Annotated[float, Range(ge=-180, le=180, why="degrees")] = -0.5683
+    home_alt: Annotated[float, Range(ge=-430, le=9000, why="metres above mean sea level, Dead Sea to Everest")] = 30.0
+    flavour: Literal["ardupilot", "px4"] = "ardupilot"
+    """Which autopilot the simulated vehicle announces itself as (HEARTBEAT, modes, item 0 as home)."""
+    system_id: Annotated[int, Range(ge=1, le=250, why="MAVLink system id; 251-255 are ground stations by custom")] = 1
+    heartbeat_hz: Annotated[float, Range(gt=0, le=10)] = 1.0
+    status_hz: Annotated[float, Range(gt=0, le=50)] = 2.0
+    """SYS_STATUS, GPS_RAW_INT, EXTENDED_SYS_STATE, MISSION_CURRENT per second."""
+    position_hz: Annotated[float, Range(gt=0, le=100)] = 10.0
+    """GLOBAL_POSITION_INT and LOCAL_POSITION_NED per second."""
+    attitude_hz: Annotated[float, Range(gt=0, le=100)] = 10.0
+    geofence_margin: Annotated[float, Range(ge=0.05, le=10, why="metres")] = 0.3
+    """The fence is the cylinder around the plant holding every candidate view, home and the RTL
+    altitude, widened by this margin; targets outside it are refused."""
+    rtl_clearance: Annotated[float, Range(ge=0, le=2, why="metres")] = 0.1
+    """RTL climbs to this far above the plant's top (plus the routing clearance) before flying home."""
+
+
+@dataclass(frozen=True)
 class MissionScenario:
     seed: Annotated[int, Range(ge=0)] = 0
     """Seeds sensor noise and wind."""
@@ -247,6 +271,7 @@ class MissionScenario:
     scene: SceneSection = field(default_factory=SceneSection)
     metrics: MetricsSection = field(default_factory=MetricsSection)
     output: OutputSection = field(default_factory=OutputSection)
+    mavlink: MavlinkSection = field(default_factory=MavlinkSection)
 
     def __post_init__(self):
         check_vehicle(self.vehicle)
@@ -312,7 +337,7 @@ class ClosedLoopGrid:
         from leafnbv.scenarios.model_sources.model import has_prior
 
         shared = {f.name: getattr(self, f.name) for f in dataclasses.fields(MissionScenario)
-                  if f.name not in ("plant", "planner")}
+                  if f.name not in ("plant", "planner", "mavlink")}
         g = self.planner
         common = {f.name: getattr(g, f.name) for f in dataclasses.fields(FlownPlannerSettings)}
         out = []

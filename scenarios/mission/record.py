@@ -29,6 +29,8 @@ class MissionStatus(str, Enum):
     TIMEOUT = "TIMEOUT"
     TRACKING_ERROR = "TRACKING_ERROR"
     """The body strayed farther from its reference than [flight] max_tracking_error."""
+    STOPPED = "STOPPED"
+    """A flight hook asked the vehicle to stop mid-leg (a ground station's mode change; MAVLink only)."""
     INTERRUPTED = "INTERRUPTED"
     """Stopped by Ctrl-C or SIGTERM; what was observed so far is kept."""
     FAILED = "FAILED"

@@ -98,6 +98,7 @@ def _identity(config: dict) -> dict:
     from leafnbv.sim.plant.generator import GENERATOR_VERSION
 
     c = json.loads(json.dumps(config))
+    c.get("scenario", {}).pop("mavlink", None)  # how MAVLink presents a scan changes no result of a run
     if "plant" in c and "file" in c["plant"]:  # offline
         c["plant"] = {"name": c["plant"]["name"], "sha256": file_digest(c["plant"]["file"])}
         for k in ("seed", "setting"):  # a run's config, or a prepared plant's key
