@@ -117,11 +117,32 @@ def frame_per_datagram(conn) -> None:
     conn.recv_msg = recv_msg
 
 
+NETWORK_SCHEMES = ("udpin", "udpout", "udp", "udpbcast", "tcp", "tcpin")
+
+
+def check_address(address: str) -> None:
+    """Raise :class:`MavlinkConnectError` unless ``address`` is SCHEME:HOST:PORT (a scheme of
+    :data:`NETWORK_SCHEMES`, a port 1-65535) or names a serial device that exists (``/dev/ttyACM0[,BAUD]``)."""
+    import os
+
+    scheme, sep, rest = address.partition(":")
+    if sep and scheme in NETWORK_SCHEMES:
+        host, sep, port = rest.rpartition(":")
+        if not sep or not host or not port.isdigit() or not 1 <= int(port) <= 65535:
+            raise MavlinkConnectError(f"MAVLink connection {address!r}: expected {scheme}:HOST:PORT with a port "
+                                      "from 1 to 65535, e.g. udpin:127.0.0.1:14550")
+        return
+    if not os.path.exists(address.split(",")[0]):
+        raise MavlinkConnectError(f"MAVLink connection {address!r}: neither {'|'.join(NETWORK_SCHEMES)}:HOST:PORT "
+                                  "nor a serial device that exists (e.g. udpin:127.0.0.1:14550, /dev/ttyACM0,57600)")
+
+
 def open_connection(address: str, system: int, component: int):
     """``mavutil.mavlink_connection`` for ``address`` (udpin:/udpout:/tcp:/serial), framed per datagram when UDP."""
+    check_address(address)
     try:
         conn = mavutil.mavlink_connection(address, source_system=system, source_component=component)
-    except (OSError, ValueError) as e:
+    except (OSError, ValueError, OverflowError) as e:
         raise MavlinkConnectError(f"cannot open MAVLink connection {address!r}: {e}") from e
     if isinstance(conn, mavutil.mavudp):
         frame_per_datagram(conn)

@@ -95,3 +95,18 @@ def test_a_folder_or_missing_scenario_is_one_line(tmp_path, capsys):
     assert "is a folder, not a scenario file" in capsys.readouterr().err
     assert main(["run", str(tmp_path / "nope.toml")]) == 2
     assert "no such scenario file" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("command", ["dry-run", "serve"])
+@pytest.mark.parametrize("address,message", [
+    ("foo", "neither udpin"), ("udpin:127.0.0.1:99999", "port from 1 to 65535"), ("udpout:14550", "HOST:PORT"),
+    ("tcp:127.0.0.1:x", "port from 1 to 65535")])
+def test_a_bad_mavlink_address_is_one_line_before_any_planning(command, address, message, capsys, tmp_path):
+    import time
+
+    t = time.perf_counter()
+    assert main(["mavlink", command, "demo", "--connect", address, "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert message in err and address in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "o").exists()  # nothing was planned or written
+    assert time.perf_counter() - t < 5  # checked before the scan is planned (a plan takes ~10 s)

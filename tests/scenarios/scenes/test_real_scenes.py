@@ -111,3 +111,22 @@ def test_the_pot_occludes_the_camera(tmp_path):
         assert not any(c == OTHER for c, _ in w.plant.body_organ.values())
     seen = behind.depth[50:70, 70:90]
     assert np.isnan(seen).mean() > 0.5 or np.nanmin(seen) > 0.25  # the camera looks through where the pot stood
+
+
+@pytest.mark.parametrize("setting", ["field", "table", "pot"])
+def test_a_mavlink_dry_run_flies_every_setting_from_the_pad_and_back(scans, setting, tmp_path, capsys):
+    """The exported mission takes off from the home pad beside the plant, flies the routed scan and lands on
+    the pad, with nothing hit, on scans our writer did not make."""
+    f = scans[setting]
+    out = tmp_path / "dry"
+    assert main(["--json", "mavlink", "dry-run", str(DEMO), "--out", str(out), "--set",
+                 f"plant.file={json.dumps(str(f))}", *REDUCED]) == 0, capsys.readouterr().err
+    s = json.loads(capsys.readouterr().out)
+    assert s["vehicle_status"] == "COMPLETED" and s["last_item_reached"], s
+    assert s["captures_made"] == len(s["views"]) >= 2
+    cloud = read_plant(f)
+    _, scenario = load_scenario(DEMO, [f"plant.file={json.dumps(str(f))}", "views.n_rows=4"])
+    geo = mission_geometry(scenario, cloud)
+    home = np.array(s["home_enu_m"])
+    np.testing.assert_allclose(home[:2], geo.pad.position[:2], atol=1e-3)  # the mission's pad
+    assert abs(home[2] - cloud.ground_z()) < 1e-3
