@@ -58,8 +58,13 @@ def _camera_images(origin: str = "/world/camera"):
 def _panels(timeline: str = "step"):
     import rerun.blueprint as rrb
 
-    return [rrb.BlueprintPanel(expanded=True), rrb.SelectionPanel(expanded=False),
-            rrb.TimePanel(state="collapsed", timeline=timeline, play_state="following")]
+    import inspect
+
+    time = {"state": "collapsed", "timeline": timeline}
+    # rerun-sdk 0.46 dropped TimePanel's play_state (0.41-0.45 take it: follow the newest step as it is logged)
+    if "play_state" in inspect.signature(rrb.TimePanel.__init__).parameters:
+        time["play_state"] = "following"
+    return [rrb.BlueprintPanel(state="expanded"), rrb.SelectionPanel(state="collapsed"), rrb.TimePanel(**time)]
 
 
 def _scene_view(name: str, eye, target, overrides: dict):
