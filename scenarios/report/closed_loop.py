@@ -22,6 +22,12 @@ def _mean(values) -> float:
     return float(np.mean(v)) if v else float("nan")
 
 
+def f1_at(summary: dict, tolerance: str) -> float:
+    """F1 (0-1) of a mission summary at ``tolerance`` ("1mm", "2mm", "5mm"); NaN when not computed."""
+    f = (summary.get("f1_sensitivity") or {}).get(tolerance) or {}
+    return float(f["f1"]) if f.get("f1") is not None else float("nan")
+
+
 def mission_table(missions: list[tuple[dict, dict]], offline_rows: list[dict] = ()) -> str:
     """Markdown, one row per ``(axes, summary)``: F1 (offline beside it if known), views, lengths, status."""
     off = {(r["plant"], r["budget"], r["method"]): r for r in offline_rows}
@@ -45,9 +51,9 @@ def method_means(missions: list[tuple[dict, dict]], offline_rows: list[dict] = (
     groups = defaultdict(list)
     for ax, s in missions:
         groups[(ax["budget"], ax["method"])].append((s, off.get((ax["plant"], ax["budget"], ax["method"]))))
-    lines = ["| budget | method | missions | completed | F1 offline | F1 closed loop | views offline / closed | "
-             "flown / Euclidean tour | flown / planned | budget used |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| budget | method | missions | completed | F1 offline | F1 closed loop | F1 closed loop at 5 mm | "
+             "views offline / closed | candidates not flown to | flown / Euclidean tour | flown / planned | budget used |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for (budget, method), items in sorted(groups.items()):
         cl = [s for s, _ in items]
         of = [o for _, o in items if o]
@@ -55,7 +61,9 @@ def method_means(missions: list[tuple[dict, dict]], offline_rows: list[dict] = (
         views_off = f"{np.mean([o['views'] for o in of]):.1f}" if of else "–"
         lines.append(
             f"| {budget} | {method} | {len(cl)} | {sum(s['status'] == 'COMPLETED' for s in cl)} | {f1_off} | "
-            f"{100 * np.mean([s['f1'] or 0 for s in cl]):.2f} | {views_off} / {np.mean([s['n_views'] for s in cl]):.1f} | "
+            f"{100 * np.mean([s['f1'] or 0 for s in cl]):.2f} | {100 * _mean([f1_at(s, '5mm') for s in cl]):.2f} | "
+            f"{views_off} / {np.mean([s['n_views'] for s in cl]):.1f} | "
+            f"{np.mean([len(s.get('unsafe_views') or ()) for s in cl]):.1f} | "
             f"{_mean([_ratio(s['flown_tour_m'], s['chord_tour_m']) for s in cl]):.2f} | "
             f"{_mean([_ratio(s['flown_tour_m'], s.get('planned_tour_m', s['planned_total_m'])) for s in cl]):.3f} | "
             f"{np.mean([s['budget_used_pct'] for s in cl]):.1f} % |")

@@ -80,8 +80,8 @@ def table_surface(rows) -> str:
                 imp = []
                 for b in BUDGETS:
                     base, other = table[plant].get((b, "attention")), table[plant].get((b, m))
-                    if not base or not other or "surface" not in base or "surface" not in other:
-                        continue
+                    if not base or not other or not base.get("surface") or not other.get("surface"):
+                        continue  # absent, or None (a mission run without metrics.surface)
                     x, y = base["surface"].get(key), other["surface"].get(key)
                     if x and y is not None:
                         imp.append(100.0 * (x - y) / x)

@@ -20,6 +20,14 @@ def test_table_surface_is_improvement_over_benchmark_averaged_over_budgets():
     assert cells[1:] == ["+15.00", "-5.00", "+15.00", "-5.00", "+0.00", "+0.00"]
 
 
+def test_table_surface_skips_runs_whose_surface_is_none():
+    """Mission runs carry ``"surface": None`` without metrics.surface: no table, no error."""
+    rows = [dict(row("A2_x", "B1", m, 0.9), surface=None) for m in ("attention", "cig", "rh-cig")]
+    assert table_surface(rows).startswith("(surface metrics not computed")
+    rows[0]["surface"] = {"mean_hausdorff": 0.01, "mean_rms": 0.005, "mean_area_rel_error_pct": 10.0}
+    assert table_surface(rows).startswith("(surface metrics not computed")  # one side only
+
+
 def test_table_f1_marks_the_best_of_the_three_methods():
     rows = [row("B1_x", "B1", "attention", 0.91), row("B1_x", "B1", "cig", 0.95), row("B1_x", "B1", "rh-cig", 0.93),
             row("B1_x", "B1", "oracle", 0.99)]
@@ -35,3 +43,18 @@ def test_replace_section_keeps_the_rest(tmp_path):
     text = p.read_text()
     assert text.startswith("# Title\nintro\n") and "two" in text and "one" not in text
     assert text.count("BEGIN grid") == 1
+
+
+def test_closed_loop_means_give_f1_at_5_mm_and_the_views_not_flown_to():
+    from leafnbv.scenarios.report.closed_loop import method_means
+
+    def mission(f1, f5, unsafe):
+        return {"f1": f1, "f1_sensitivity": {"5mm": {"f1": f5}}, "n_views": 4, "status": "COMPLETED",
+                "flown_tour_m": 1.2, "chord_tour_m": 1.0, "planned_tour_m": 1.1, "planned_total_m": 1.3,
+                "budget_used_pct": 90.0, "unsafe_views": unsafe}
+
+    ax = {"plant": "A2_x", "budget": "B1", "method": "cig"}
+    t = method_means([(ax, mission(0.4, 0.8, [3, 4])), (dict(ax, plant="A2_y"), mission(0.6, 0.9, []))])
+    cells = [c.strip() for c in t.splitlines()[2].strip("|").split("|")]
+    assert cells[:9] == ["B1", "cig", "2", "2", "–", "50.00", "85.00", "– / 4.0", "1.0"]
+    assert cells[9:] == ["1.20", "1.091", "90.0 %"]
