@@ -1,7 +1,6 @@
 """Closed-loop missions, reduced: every preset runs, budget and outputs hold, a crash leaves a valid partial summary."""
 
 import json
-from pathlib import Path
 
 import pytest
 

@@ -1,7 +1,6 @@
 """Sweep files: expansion into runs, stable ids, batches, and errors that name what is wrong."""
 
 import json
-from pathlib import Path
 
 import pytest
 
@@ -94,3 +93,12 @@ def test_missing_base(tmp_path):
         load_sweep(p)
 
 
+
+
+def test_every_shipped_sweep_loads_and_the_settings_sweep_pairs_pot_with_field():
+    for f in sorted((SCENARIOS_DIR / "sweeps").glob("*.toml")):
+        assert load_sweep(f).runs, f.name
+    sw = load_sweep(SCENARIOS_DIR / "sweeps" / "settings_b1.toml")
+    settings = [r.config["scenario"]["plant"]["setting"] for r in sw.runs]
+    assert len(sw.runs) == 36 and settings.count("pot") == settings.count("field") == 18
+    assert {r.config["scenario"]["planner"]["budget"] for r in sw.runs} == {"B1"}
