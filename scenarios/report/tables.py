@@ -160,9 +160,12 @@ def paper_comparison(rows) -> str:
             v = [r[key] for r in sel if r["method"] == m]
             return scale * float(np.mean(v)) if v else float("nan")
 
-        ours = " / ".join(f"{mean(m):.2f}" for m in ("attention", "cig", "rh-cig"))
-        lines.append(f"| {plant} | {b} | {' / '.join(f'{x:.2f}' for x in ref)} | {ours} | {mean('oracle'):.2f} | "
-                     f"{mean('rh-cig', 'views', 1.0):.1f} | {mean('rh-cig', 'budget_used'):.1f} % |")
+        def cell(x: float, fmt: str = ".2f", unit: str = "") -> str:
+            return "–" if np.isnan(x) else f"{x:{fmt}}{unit}"  # a method this grid did not run
+
+        ours = " / ".join(cell(mean(m)) for m in ("attention", "cig", "rh-cig"))
+        lines.append(f"| {plant} | {b} | {' / '.join(f'{x:.2f}' for x in ref)} | {ours} | {cell(mean('oracle'))} | "
+                     f"{cell(mean('rh-cig', 'views', 1.0), '.1f')} | {cell(mean('rh-cig', 'budget_used'), '.1f', ' %')} |")
     return "\n".join(lines) + "\n"
 
 

@@ -58,3 +58,12 @@ def test_closed_loop_means_give_f1_at_5_mm_and_the_views_not_flown_to():
     cells = [c.strip() for c in t.splitlines()[2].strip("|").split("|")]
     assert cells[:9] == ["B1", "cig", "2", "2", "–", "50.00", "85.00", "– / 4.0", "1.0"]
     assert cells[9:] == ["1.20", "1.091", "90.0 %"]
+
+
+def test_paper_comparison_marks_methods_the_grid_did_not_run():
+    from leafnbv.scenarios.report.tables import paper_comparison
+
+    rows = [dict(row("A2_x", "B1", "rh-cig", 0.98), views=12, budget_used=0.99)]
+    line = [l for l in paper_comparison(rows).splitlines() if l.startswith("| A2 | B1")][0]
+    cells = [c.strip() for c in line.strip("|").split("|")]
+    assert cells[3:] == ["– / – / 98.00", "–", "12.0", "99.0 %"] and "nan" not in line
