@@ -73,12 +73,22 @@ class _NewVoxels:
         return mask
 
 
+def reach(rec) -> float:
+    """Metres: the horizontal distance from the plant's axis that the recording must frame, the candidate
+    cylinder's radius or, farther out, the body's flown path (its centre flies behind the camera, and the
+    home pad lies outside the cylinder)."""
+    c = np.asarray(rec.cands.centre, float)[:2]
+    flown = [log.position[:, :2] for log in rec.flight_logs if len(log.t)]
+    far = max((float(np.linalg.norm(p - c, axis=1).max()) for p in flown), default=0.0)
+    return max(float(rec.cands.radius), far)
+
+
 def _log_static(r, rec) -> None:
     import rerun as rr
 
     model, cands = rec.model, rec.cands
     rl.log_leaf_classes(r, model.n_leaves)
-    rl.log_scene(r, rec.scenery, rec.ground_z, cands.centre, half_extent=1.3 * cands.radius)
+    rl.log_scene(r, rec.scenery, rec.ground_z, cands.centre, half_extent=1.3 * reach(rec))
     rl.log_plant(r, model.points, model.leaf_index, leaf_color=rl.GREY_PLANT)
     verts, tris, cols = [], [], []
     for k, m in enumerate(rec.leaf_meshes):
@@ -163,7 +173,8 @@ def log_mission(rec, path: Path | None, spawn: bool = False, every: int = 12) ->
     """
     import rerun as rr
 
-    eye, target = eye_for(rec.cands.centre, rec.cands.positions, rec.cands.radius)
+    # framed on the cylinder and the flown path; 0.75 x the farthest reach still holds the pad in view
+    eye, target = eye_for(rec.cands.centre, rec.cands.positions, max(rec.cands.radius, 0.75 * reach(rec)))
     r = rl.open_recording("leafnbv-mission", path, spawn=spawn, blueprint=mission_blueprint(eye, target))
     _log_static(r, rec)
     r.log("legend", rr.TextDocument(_legend(rec), media_type="text/markdown"), static=True)

@@ -133,3 +133,18 @@ def test_the_figure_has_metric_axes_an_outside_legend_and_every_candidate(missio
     import matplotlib.pyplot as plt
 
     plt.close(fig)
+
+
+def test_the_recording_frames_the_body_path_and_pad_beyond_the_cylinder():
+    """The body flies behind its camera and lands on a pad outside the cylinder: the 3D view must reach them."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from leafnbv.scenarios.viz.mission_rrd import reach
+
+    cands = SimpleNamespace(centre=np.array([0.1, 0.0, 0.2]), radius=0.3)
+    pad_leg = SimpleNamespace(t=np.arange(2), position=np.array([[0.8, 0.0, 0.05], [0.5, 0.0, 0.1]]))
+    empty = SimpleNamespace(t=np.zeros(0), position=np.zeros((0, 3)))
+    assert abs(reach(SimpleNamespace(cands=cands, flight_logs=[pad_leg, empty])) - 0.7) < 1e-12
+    assert reach(SimpleNamespace(cands=cands, flight_logs=[empty])) == 0.3
