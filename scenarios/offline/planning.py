@@ -51,19 +51,24 @@ def prepare_side(spec: dict, s: OfflineScenario, cloud: PlantCloud, truth_model:
     return PlannerSide(model, cands, predicted, seen, {"model": s.planner.model, **info})
 
 
+def plan_method(problem: PlanningProblem, method: str, s: OfflineScenario):
+    """``(result, oracle_info)``: ``problem`` planned by ``method``; the oracle gets the three heuristics'
+    tours as incumbents (they guard against a time limit that ends on a poor MILP tour) and its solve's
+    info as a dict; a policy method has None."""
+    if method != "oracle":
+        return plan(problem, make_policy(method, s.planner.window, s.planner.scoring)), None
+    heur = tuple(plan(problem, make_policy(m, s.planner.window, s.planner.scoring)).sequence for m in POLICY_METHODS)
+    result, info = solve_oracle(problem, time_limit=s.planner.oracle_time_limit, incumbents=heur)
+    return result, asdict(info)
+
+
 def plan_on_side(side: PlannerSide, s: OfflineScenario, truth_model: PlantCloud, budget: float, method: str):
     """``(sequence, tour_length, observed, oracle_info)``: the tour planned on the planner's knowledge, and the
     (N,) bool mask of ``truth_model`` points its views saw."""
     oracle = None
     if s.planner.model == "prior":
         problem = PlanningProblem(side.model.points, side.model.leaf_index, side.cands, side.predicted, budget)
-        if method == "oracle":
-            heur = tuple(plan(problem, make_policy(m, s.planner.window, s.planner.scoring)).sequence
-                         for m in POLICY_METHODS)
-            result, info = solve_oracle(problem, time_limit=s.planner.oracle_time_limit, incumbents=heur)
-            oracle = asdict(info)
-        else:
-            result = plan(problem, make_policy(method, s.planner.window, s.planner.scoring))
+        result, oracle = plan_method(problem, method, s)
         sequence, length = result.sequence, result.tour_length
     else:
         sequence, length = _plan_observed(side, s, truth_model, budget, method)

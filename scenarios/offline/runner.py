@@ -17,9 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from leafnbv.planner.methods import POLICY_METHODS, make_policy
-from leafnbv.planner.oracle import solve_oracle
-from leafnbv.planner.policies import PlanningProblem, plan
+from leafnbv.planner.policies import PlanningProblem
 from leafnbv.planner.views import budgets, quarter_cylinder
 from leafnbv.planner.visibility import Frustum, HPRVisibility
 from leafnbv.scenarios.config.offline import OfflineScenario
@@ -133,15 +131,10 @@ def run_method(spec: dict, s: OfflineScenario, pp: PreparedPlant, bname: str, me
 
         sequence, length, seen, oracle = plan_on_side(pp.planner, s, model, bval, method)
     else:
+        from leafnbv.scenarios.offline.planning import plan_method
+
         problem = PlanningProblem(model.points, model.leaf_index, pp.cands, pp.visible, bval)
-        if method == "oracle":
-            # the heuristics' tours guard against a time limit that ends on a poor incumbent
-            heur = tuple(plan(problem, make_policy(m, s.planner.window, s.planner.scoring)).sequence
-                         for m in POLICY_METHODS)
-            result, info = solve_oracle(problem, time_limit=s.planner.oracle_time_limit, incumbents=heur)
-            oracle = asdict(info)
-        else:
-            result = plan(problem, make_policy(method, s.planner.window, s.planner.scoring))
+        result, oracle = plan_method(problem, method, s)
         sequence, length, seen = result.sequence, result.tour_length, result.state.observed
     t_plan = time.perf_counter() - t1
     observed = seen & leaf
