@@ -118,23 +118,46 @@ def frame_per_datagram(conn) -> None:
 
 
 NETWORK_SCHEMES = ("udpin", "udpout", "udp", "udpbcast", "tcp", "tcpin")
+"""The schemes checked here (``SCHEME:HOST:PORT``, IPv4 or a name, as pymavlink splits them)."""
+OTHER_SCHEMES = ("uds", "unix", "mcast", "ws", "wss", "wsserver")
+"""pymavlink's other schemes: passed to it unchecked."""
+_LISTEN = ("udpin", "udp", "tcpin")
+"""Schemes that listen: an empty host means every interface, port 0 a port the system picks."""
 
 
 def check_address(address: str) -> None:
-    """Raise :class:`MavlinkConnectError` unless ``address`` is SCHEME:HOST:PORT (a scheme of
-    :data:`NETWORK_SCHEMES`, a port 1-65535) or names a serial device that exists (``/dev/ttyACM0[,BAUD]``)."""
+    """Raise :class:`MavlinkConnectError` unless ``address`` is one pymavlink can open: ``SCHEME:HOST:PORT``
+    for :data:`NETWORK_SCHEMES` (a port 1-65535; 0 and an empty host only where the scheme listens), a bare
+    ``HOST:PORT`` (pymavlink listens on UDP there), one of :data:`OTHER_SCHEMES` (not checked), or a serial
+    device that exists (``/dev/ttyACM0[,BAUD]``, ``COM3`` on Windows).  Checked before anything is planned."""
     import os
 
+    def bad(why: str):
+        return MavlinkConnectError(f"MAVLink connection {address!r}: {why}")
+
     scheme, sep, rest = address.partition(":")
-    if sep and scheme in NETWORK_SCHEMES:
-        host, sep, port = rest.rpartition(":")
-        if not sep or not host or not port.isdigit() or not 1 <= int(port) <= 65535:
-            raise MavlinkConnectError(f"MAVLink connection {address!r}: expected {scheme}:HOST:PORT with a port "
-                                      "from 1 to 65535, e.g. udpin:127.0.0.1:14550")
+    if sep and scheme in OTHER_SCHEMES:
         return
-    if not os.path.exists(address.split(",")[0]):
-        raise MavlinkConnectError(f"MAVLink connection {address!r}: neither {'|'.join(NETWORK_SCHEMES)}:HOST:PORT "
-                                  "nor a serial device that exists (e.g. udpin:127.0.0.1:14550, /dev/ttyACM0,57600)")
+    if sep and scheme in NETWORK_SCHEMES:
+        if rest.startswith("//"):
+            raise bad(f"pymavlink takes {scheme}:HOST:PORT, without the '//' (MAVSDK's {scheme}://HOST:PORT form)")
+        parts = rest.split(":")
+        if len(parts) != 2 or not parts[1].isdigit():
+            raise bad(f"expected {scheme}:HOST:PORT with an IPv4 address or a host name, e.g. udpin:127.0.0.1:14550")
+        host, port = parts[0], int(parts[1])
+        low = 0 if scheme in _LISTEN else 1
+        if not low <= port <= 65535 or (not host and scheme not in _LISTEN):
+            raise bad(f"expected {scheme}:HOST:PORT with a port from {low} to 65535"
+                      + ("" if scheme in _LISTEN else " and a host to send to"))
+        return
+    device = address.split(",")[0]
+    if os.path.exists(device) or (os.name == "nt" and device.upper().startswith("COM")):
+        return
+    host, sep, port = address.rpartition(":")
+    if sep and host and ":" not in host and port.isdigit() and 0 <= int(port) <= 65535:
+        return  # pymavlink listens on UDP at a bare HOST:PORT (DroneKit's 127.0.0.1:14550)
+    raise bad(f"neither {'|'.join(NETWORK_SCHEMES)}:HOST:PORT nor a serial device that exists "
+              "(e.g. udpin:127.0.0.1:14550, tcp:127.0.0.1:5760, /dev/ttyACM0,57600)")
 
 
 def open_connection(address: str, system: int, component: int):

@@ -195,11 +195,8 @@ def mavlink_export(a) -> dict:
 
 def mavlink_dry_run(a) -> dict:
     from leafnbv.flight.mavlink.faults import Faults
-    from leafnbv.flight.mavlink.link import check_address
     from leafnbv.scenarios.mavlink.dry_run import dry_run
 
-    if a.connect is not None:
-        check_address(a.connect)  # before minutes of planning
     out = Path(a.out or f"runs/dry_run_{Path(a.scenario).stem}")
     s = dry_run(a.scenario, out, a.connect, Faults(loss=a.loss, duplicate=a.duplicate, reorder=a.reorder),
                 overrides=a.set or [], flavour=a.flavour)
@@ -210,11 +207,9 @@ def mavlink_dry_run(a) -> dict:
 
 
 def mavlink_serve(a) -> dict:
-    from leafnbv.flight.mavlink.link import check_address
     from leafnbv.scenarios.config.schema import ConfigError
     from leafnbv.scenarios.mavlink.serve import serve
 
-    check_address(a.connect)
     if not 0 < a.speed <= 100:
         raise ConfigError(f"--speed {a.speed:g}: must be > 0 and <= 100 (times real time)")
     if a.duration is not None and a.duration <= 0:

@@ -22,7 +22,7 @@ import numpy as np
 
 from leafnbv.flight.mavlink.faults import Faults, add_faults  # first: sets MAVLink 2 for pymavlink
 from leafnbv.flight.mavlink.frames import ned_to_enu
-from leafnbv.flight.mavlink.link import GroundLink, LinkParams, Tlog, attach_tlog, open_connection
+from leafnbv.flight.mavlink.link import GroundLink, LinkParams, Tlog, attach_tlog, check_address, open_connection
 from leafnbv.flight.mavlink.mission import CMD_NAV_WAYPOINT, write_wpl
 from leafnbv.flight.mavlink.modes import Behaviour
 from leafnbv.scenarios.config.mission import load_scenario
@@ -76,6 +76,8 @@ def dry_run(scenario_path, out: Path, connect: str | None = None, faults: Faults
             link: LinkParams = LinkParams(), flight_timeout: float = 300.0, flavour: str | None = None,
             heartbeat_timeout: float = 30.0) -> dict:
     """Upload, verify, arm and fly the scenario's scan over MAVLink; report what happened."""
+    if connect is not None:
+        check_address(connect)  # a typo is one line now, not a traceback after the scan is planned
     t0 = time.perf_counter()
     _, s = load_scenario(scenario_path, overrides)
     cloud = load_cloud(s.plant)

@@ -57,9 +57,11 @@ def build_vehicle(s: MissionScenario, cloud, scan: Scan, home_enu, conn, world, 
 def serve(scenario_path, connect: str, out: Path, speed: float = 1.0, flavour: str | None = None, overrides=(),
           duration: float | None = None, on_ready=None) -> dict:
     """Serve until Ctrl-C (or ``duration`` s of wall time); returns (and writes) what happened."""
+    from leafnbv.flight.mavlink.link import check_address
     from leafnbv.flight.mavlink.mission import write_wpl
     from leafnbv.sim.world import SimWorld
 
+    check_address(connect)  # before the scan is planned
     t0 = time.perf_counter()
     _, s = load_scenario(scenario_path, overrides)
     cloud = load_cloud(s.plant)

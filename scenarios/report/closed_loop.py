@@ -28,6 +28,16 @@ def f1_at(summary: dict, tolerance: str) -> float:
     return float(f["f1"]) if f.get("f1") is not None else float("nan")
 
 
+def _f1_5mm_cell(summaries: list[dict]) -> str:
+    """Mean F1 at 5 mm, %: "–" when no mission has it (a mission that stopped early has only the scenario's
+    tolerance), "(k of n)" when only some do, so a method whose missions failed does not look better."""
+    v = [f1_at(s, "5mm") for s in summaries]
+    have = [x for x in v if np.isfinite(x)]
+    if not have:
+        return "–"
+    return f"{100 * np.mean(have):.2f}" + ("" if len(have) == len(v) else f" ({len(have)} of {len(v)})")
+
+
 def mission_table(missions: list[tuple[dict, dict]], offline_rows: list[dict] = ()) -> str:
     """Markdown, one row per ``(axes, summary)``: F1 (offline beside it if known), views, lengths, status."""
     off = {(r["plant"], r["budget"], r["method"]): r for r in offline_rows}
@@ -52,7 +62,8 @@ def method_means(missions: list[tuple[dict, dict]], offline_rows: list[dict] = (
     for ax, s in missions:
         groups[(ax["budget"], ax["method"])].append((s, off.get((ax["plant"], ax["budget"], ax["method"]))))
     lines = ["| budget | method | missions | completed | F1 offline | F1 closed loop | F1 closed loop at 5 mm | "
-             "views offline / closed | candidates not flown to | flown / Euclidean tour | flown / planned | budget used |",
+             "views offline / closed | unsafe candidates (not flown to) | flown / Euclidean tour | flown / planned | "
+             "budget used |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for (budget, method), items in sorted(groups.items()):
         cl = [s for s, _ in items]
@@ -61,7 +72,7 @@ def method_means(missions: list[tuple[dict, dict]], offline_rows: list[dict] = (
         views_off = f"{np.mean([o['views'] for o in of]):.1f}" if of else "–"
         lines.append(
             f"| {budget} | {method} | {len(cl)} | {sum(s['status'] == 'COMPLETED' for s in cl)} | {f1_off} | "
-            f"{100 * np.mean([s['f1'] or 0 for s in cl]):.2f} | {100 * _mean([f1_at(s, '5mm') for s in cl]):.2f} | "
+            f"{100 * np.mean([s['f1'] or 0 for s in cl]):.2f} | {_f1_5mm_cell(cl)} | "
             f"{views_off} / {np.mean([s['n_views'] for s in cl]):.1f} | "
             f"{np.mean([len(s.get('unsafe_views') or ()) for s in cl]):.1f} | "
             f"{_mean([_ratio(s['flown_tour_m'], s['chord_tour_m']) for s in cl]):.2f} | "

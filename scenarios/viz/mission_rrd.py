@@ -75,8 +75,8 @@ class _NewVoxels:
 
 def reach(rec) -> float:
     """Metres: the horizontal distance from the plant's axis that the recording must frame, the candidate
-    cylinder's radius or, farther out, the body's flown path (its centre flies behind the camera, and the
-    home pad lies outside the cylinder)."""
+    cylinder's radius or, farther out, the body's flown path (its centre flies behind the camera; the path
+    starts and ends on the home pad outside the cylinder, so a mission that flew frames its pad)."""
     c = np.asarray(rec.cands.centre, float)[:2]
     flown = [log.position[:, :2] for log in rec.flight_logs if len(log.t)]
     far = max((float(np.linalg.norm(p - c, axis=1).max()) for p in flown), default=0.0)

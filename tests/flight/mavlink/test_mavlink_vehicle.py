@@ -176,7 +176,7 @@ def test_targets_outside_the_geofence_are_refused_not_flown(rig):
 
 
 def test_takeoff_brake_land_and_rtl_as_commands(rig):
-    r = rig(speed=2.0)  # paced, so that BRAKE arrives mid-leg
+    r = rig(speed=1.0)  # paced in real time, so that BRAKE arrives mid-leg even on a loaded machine
     r.link.set_mode("GUIDED")
     r.link.arm()
     r.link.command(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 0.3)

@@ -99,8 +99,9 @@ def test_a_folder_or_missing_scenario_is_one_line(tmp_path, capsys):
 
 @pytest.mark.parametrize("command", ["dry-run", "serve"])
 @pytest.mark.parametrize("address,message", [
-    ("foo", "neither udpin"), ("udpin:127.0.0.1:99999", "port from 1 to 65535"), ("udpout:14550", "HOST:PORT"),
-    ("tcp:127.0.0.1:x", "port from 1 to 65535")])
+    ("foo", "neither udpin"), ("udpin:127.0.0.1:99999", "port from 0 to 65535"), ("udpout:14550", "HOST:PORT"),
+    ("tcp:127.0.0.1:x", "HOST:PORT"), ("udpin://127.0.0.1:14550", "without the '//'"),
+    ("udpin:[::1]:14550", "IPv4"), ("udpout::14550", "a host to send to")])
 def test_a_bad_mavlink_address_is_one_line_before_any_planning(command, address, message, capsys, tmp_path):
     import time
 
@@ -110,3 +111,14 @@ def test_a_bad_mavlink_address_is_one_line_before_any_planning(command, address,
     assert message in err and address in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "o").exists()  # nothing was planned or written
     assert time.perf_counter() - t < 5  # checked before the scan is planned (a plan takes ~10 s)
+
+
+@pytest.mark.parametrize("address", ["udpin:127.0.0.1:14550", "udp:0.0.0.0:14550", "tcpin:0.0.0.0:5760", "tcpin::5760",
+                                     "udpin::14550", "udpbcast:192.168.1.255:14550", "udpin:localhost:14550",
+                                     "tcp:127.0.0.1:5760", "127.0.0.1:14550", "uds:/tmp/mav.sock", "/dev/null,57600"])
+def test_addresses_pymavlink_opens_are_accepted(address):
+    """What pymavlink's mavlink_connection takes (listening with an empty host, a bare HOST:PORT, its other
+    schemes, a serial device with a baud rate) passes the early check."""
+    from leafnbv.flight.mavlink.link import check_address
+
+    check_address(address)

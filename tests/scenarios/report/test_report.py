@@ -58,6 +58,11 @@ def test_closed_loop_means_give_f1_at_5_mm_and_the_views_not_flown_to():
     cells = [c.strip() for c in t.splitlines()[2].strip("|").split("|")]
     assert cells[:9] == ["B1", "cig", "2", "2", "–", "50.00", "85.00", "– / 4.0", "1.0"]
     assert cells[9:] == ["1.20", "1.091", "90.0 %"]
+    stopped = dict(mission(0.3, 0.0, []), f1_sensitivity={})  # stopped early: no 5 mm figure
+    cells = [c.strip() for c in method_means([(ax, mission(0.4, 0.8, [])), (ax, stopped)]).splitlines()[2].split("|")]
+    assert cells[6:8] == ["35.00", "80.00 (1 of 2)"]
+    cells = [c.strip() for c in method_means([(ax, stopped)]).splitlines()[2].split("|")]
+    assert cells[7] == "–"
 
 
 def test_paper_comparison_marks_methods_the_grid_did_not_run():

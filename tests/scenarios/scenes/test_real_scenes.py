@@ -115,8 +115,8 @@ def test_the_pot_occludes_the_camera(tmp_path):
 
 @pytest.mark.parametrize("setting", ["field", "table", "pot"])
 def test_a_mavlink_dry_run_flies_every_setting_from_the_pad_and_back(scans, setting, tmp_path, capsys):
-    """The exported mission takes off from the home pad beside the plant, flies the routed scan and lands on
-    the pad, with nothing hit, on scans our writer did not make."""
+    """On scans our writer did not make, the exported mission's home is the mission's pad on the ground, and
+    the vehicle completes it: every capture made and the last item (the landing at the pad) reached."""
     f = scans[setting]
     out = tmp_path / "dry"
     assert main(["--json", "mavlink", "dry-run", str(DEMO), "--out", str(out), "--set",
