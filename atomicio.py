@@ -50,7 +50,7 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
 
 
 PART = ".part"
-"""Marks temporary files: ``.NAME.XXXX.part.EXT`` beside the file being written."""
+"""Marks temporary files: ``.NAME.<random>.part.EXT`` beside the file being written."""
 
 
 def _naming(exc: OSError, target: Path) -> OSError:

@@ -23,6 +23,7 @@ from leafnbv.planner.visibility import Frustum, HPRVisibility
 from leafnbv.scenarios.config.offline import OfflineScenario
 from leafnbv.scenarios.config.sections import PlantsSection
 from leafnbv.scenarios.evaluation.metrics import f1_sensitivity
+from leafnbv.scenarios.offline.planning import plan_method, plan_on_side, prepare_side
 from leafnbv.sim.plant.cloud import PLANT_CLASSES, PlantCloud
 
 F1_SENSITIVITY = (0.001, 0.002, 0.005)
@@ -114,8 +115,6 @@ def prepare_plant(spec: dict, s: OfflineScenario) -> PreparedPlant:
     reference = model.points[seen_any & (model.leaf_index >= 0)]
     side = None
     if s.planner.model != "truth":
-        from leafnbv.scenarios.offline.planning import prepare_side
-
         side = prepare_side(spec, s, cloud, model, visible_sets)
     return PreparedPlant(model, cands, visible, reference, time.perf_counter() - t0, side)
 
@@ -125,14 +124,9 @@ def run_method(spec: dict, s: OfflineScenario, pp: PreparedPlant, bname: str, me
     model, leaf = pp.model, pp.model.leaf_index >= 0
     bval = budgets((pp.planner or pp).cands.radius)[bname]  # the planner's cylinder
     t1 = time.perf_counter()
-    oracle = None
     if pp.planner is not None:  # planned on a prior (and what was seen), scored on the truth
-        from leafnbv.scenarios.offline.planning import plan_on_side
-
         sequence, length, seen, oracle = plan_on_side(pp.planner, s, model, bval, method)
     else:
-        from leafnbv.scenarios.offline.planning import plan_method
-
         problem = PlanningProblem(model.points, model.leaf_index, pp.cands, pp.visible, bval)
         result, oracle = plan_method(problem, method, s)
         sequence, length, seen = result.sequence, result.tour_length, result.state.observed

@@ -143,6 +143,10 @@ def write_reports(rows, out_dir) -> dict:
             "figure": str(out / "f1_vs_stage.png"), "csv": str(out / "runs.csv")}
 
 
+def _cell(x: float, fmt: str = ".2f", unit: str = "") -> str:
+    return "–" if np.isnan(x) else f"{x:{fmt}}{unit}"  # NaN: a method this grid did not run
+
+
 def paper_comparison(rows) -> str:
     """Markdown: our mean F1 per cultivar and budget beside the paper's Table I means."""
     paper = {  # the paper's Table I means, %: (plant, budget) -> (benchmark, CIG, RH-CIG)
@@ -160,12 +164,9 @@ def paper_comparison(rows) -> str:
             v = [r[key] for r in sel if r["method"] == m]
             return scale * float(np.mean(v)) if v else float("nan")
 
-        def cell(x: float, fmt: str = ".2f", unit: str = "") -> str:
-            return "–" if np.isnan(x) else f"{x:{fmt}}{unit}"  # a method this grid did not run
-
-        ours = " / ".join(cell(mean(m)) for m in ("attention", "cig", "rh-cig"))
-        lines.append(f"| {plant} | {b} | {' / '.join(f'{x:.2f}' for x in ref)} | {ours} | {cell(mean('oracle'))} | "
-                     f"{cell(mean('rh-cig', 'views', 1.0), '.1f')} | {cell(mean('rh-cig', 'budget_used'), '.1f', ' %')} |")
+        ours = " / ".join(_cell(mean(m)) for m in ("attention", "cig", "rh-cig"))
+        lines.append(f"| {plant} | {b} | {' / '.join(f'{x:.2f}' for x in ref)} | {ours} | {_cell(mean('oracle'))} | "
+                     f"{_cell(mean('rh-cig', 'views', 1.0), '.1f')} | {_cell(mean('rh-cig', 'budget_used'), '.1f', ' %')} |")
     return "\n".join(lines) + "\n"
 
 

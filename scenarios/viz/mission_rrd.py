@@ -83,12 +83,13 @@ def reach(rec) -> float:
     return max(float(rec.cands.radius), far)
 
 
-def _log_static(r, rec) -> None:
+def _log_static(r, rec, far: float) -> None:
+    """Plant, scene (its ground reaching ``far`` metres, :func:`reach`), meshes, candidates, vehicle, styles."""
     import rerun as rr
 
     model, cands = rec.model, rec.cands
     rl.log_leaf_classes(r, model.n_leaves)
-    rl.log_scene(r, rec.scenery, rec.ground_z, cands.centre, half_extent=1.3 * reach(rec))
+    rl.log_scene(r, rec.scenery, rec.ground_z, cands.centre, half_extent=1.3 * far)
     rl.log_plant(r, model.points, model.leaf_index, leaf_color=rl.GREY_PLANT)
     verts, tris, cols = [], [], []
     for k, m in enumerate(rec.leaf_meshes):
@@ -173,10 +174,11 @@ def log_mission(rec, path: Path | None, spawn: bool = False, every: int = 12) ->
     """
     import rerun as rr
 
+    far = reach(rec)
     # framed on the cylinder and the flown path; 0.75 x the farthest reach still holds the pad in view
-    eye, target = eye_for(rec.cands.centre, rec.cands.positions, max(rec.cands.radius, 0.75 * reach(rec)))
+    eye, target = eye_for(rec.cands.centre, rec.cands.positions, max(rec.cands.radius, 0.75 * far))
     r = rl.open_recording("leafnbv-mission", path, spawn=spawn, blueprint=mission_blueprint(eye, target))
-    _log_static(r, rec)
+    _log_static(r, rec, far)
     r.log("legend", rr.TextDocument(_legend(rec), media_type="text/markdown"), static=True)
     n = len(rec.steps)
     by_step = flight_steps(rec)
