@@ -8,13 +8,19 @@ OUT    ?= runs/demo
 VALIDATION ?= runs/validation
 SHOTS  ?= runs/screenshots
 
-.PHONY: demo test test-interop bench syslibs clean screenshots viewer-syslibs
+.PHONY: demo test test-fast test-interop bench syslibs clean screenshots viewer-syslibs
 
 demo: $(STAMP)
 	$(VENV)/bin/leafnbv run scenarios/demo.toml --out $(OUT)
 
+# The suite on every core (pytest-xdist; JOBS=0 runs it in this one process), the 25 slowest tests listed at the end.
+JOBS ?= auto
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n $(JOBS) --dist worksteal --durations=25
+
+# The edit-test loop: everything but the tests marked slow (missions, grids, subprocesses) or interop.
+test-fast: $(STAMP)
+	$(PY) -m pytest -q -n $(JOBS) --dist worksteal -m "not slow and not interop"
 
 # The tests against real ground stations (MAVSDK, MAVProxy) and MAVSDK's server plugins, alone; they are
 # part of `make test` too.  REPEAT=20 runs them 20 times in a row.

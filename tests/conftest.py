@@ -1,14 +1,24 @@
-"""Shared fixtures: an isolated mesh cache and small generated plants."""
+"""Shared fixtures: one isolated mesh cache for the whole run (shared by pytest-xdist's workers)."""
 
 import os
 
 import pytest
 
 
+def _shared_cache_root(tmp_path_factory) -> "os.PathLike":
+    """A folder every worker of this run sees: xdist gives each worker its own basetemp under one parent."""
+    base = tmp_path_factory.getbasetemp()
+    return base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
+
+
 @pytest.fixture(autouse=True, scope="session")
 def _isolated_cache(tmp_path_factory):
-    """Keep the tests' mesh cache out of the user's ~/.cache."""
-    path = tmp_path_factory.mktemp("leafnbv-cache")
+    """Keep the tests' mesh cache out of the user's ~/.cache; the workers of one run share it.
+
+    The cache's writes are atomic (``leafnbv.atomicio``), so two workers meshing the same leaf at once
+    both end with the same complete entry."""
+    path = _shared_cache_root(tmp_path_factory) / "leafnbv-cache"
+    path.mkdir(parents=True, exist_ok=True)
     old = os.environ.get("LEAFNBV_CACHE")
     os.environ["LEAFNBV_CACHE"] = str(path)
     yield path

@@ -117,6 +117,7 @@ def test_the_wheel_installs_one_namespace(installed, tmp_path):
         assert r.returncode != 0 and "ModuleNotFoundError" in r.stderr, generic
 
 
+@pytest.mark.slow
 def test_the_installed_package_runs_the_demo(installed, tmp_path):
     """Presets and the bundled plant are package data: a non-editable install flies the demo from anywhere."""
     out = tmp_path / "demo"

@@ -32,6 +32,7 @@ def plant_with_a_point_leaf(path):
     return path
 
 
+@pytest.mark.slow
 def test_a_leaf_of_coincident_points_is_unmeshable_not_a_segfault(tmp_path):
     """Regression: Poisson crashed the process (exit 139, no message) on a leaf whose points all coincide."""
     f = plant_with_a_point_leaf(tmp_path / "pointleaf.xyz")
@@ -45,6 +46,7 @@ def test_a_leaf_of_coincident_points_is_unmeshable_not_a_segfault(tmp_path):
     assert "distinct point(s): cannot make a surface" in rows
 
 
+@pytest.mark.slow
 def test_a_mission_goes_on_without_a_leaf_it_cannot_mesh(tmp_path, capsys):
     f = plant_with_a_point_leaf(tmp_path / "pointleaf.xyz")
     assert main(["--json", "run", str(DEMO), "--out", str(tmp_path / "out"), "--set", f"plant.file={json.dumps(str(f))}",
@@ -73,6 +75,7 @@ def _fill(disk, leave: int) -> None:
     (disk / "filler").write_bytes(b"\0" * max(0, st.f_bavail * st.f_frsize - leave))
 
 
+@pytest.mark.slow
 def test_a_full_disk_is_one_line_and_no_summary_says_running(tmp_path, capsys):
     with tiny_disk(tmp_path / "disk") as disk:
         code = main(["--json", "run", str(DEMO), "--out", str(disk / "m"), *SMALL_MISSION[:-2], "--set", "output.rrd=true"])

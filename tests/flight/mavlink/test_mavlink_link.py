@@ -123,6 +123,7 @@ def test_noise_datagram_does_not_swallow_the_packets_after_it():
     assert _noise_then_heartbeats(framed=True) == 10
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("faults", [Faults(), Faults(loss=0.2), Faults(duplicate=0.2, reorder=0.2, garbage=0.1)],
                          ids=["clean", "20pct-loss", "dup-reorder-garbage"])
 def test_upload_download_survive_faults(faults):

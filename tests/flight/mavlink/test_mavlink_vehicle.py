@@ -175,6 +175,7 @@ def test_targets_outside_the_geofence_are_refused_not_flown(rig):
     assert np.hypot(*r.position()[:2]) < 0.02
 
 
+@pytest.mark.slow
 def test_takeoff_brake_land_and_rtl_as_commands(rig):
     r = rig(speed=1.0)  # paced in real time, so that BRAKE arrives mid-leg even on a loaded machine
     r.link.set_mode("GUIDED")

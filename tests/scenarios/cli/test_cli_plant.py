@@ -2,11 +2,13 @@
 
 import json
 
+import pytest
 
 from leafnbv.scenarios.cli.main import main
 from leafnbv.sim.plant.io import read_plant
 
 
+@pytest.mark.slow
 def test_generate_info_mesh(tmp_path, capsys):
     out = tmp_path / "p.xyz"
     assert main(["plant", "generate", "--cultivar", "B", "--stage", "1", "--seed", "2", "--voxel", "0.004", "-o", str(out)]) == 0

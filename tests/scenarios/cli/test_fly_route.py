@@ -2,6 +2,8 @@
 
 import json
 
+import pytest
+
 import numpy as np
 
 from leafnbv.flight.routing import min_clearance
@@ -25,6 +27,7 @@ def test_cross_column_leg_is_routed_clear_of_the_plant():
     assert plan.planned_length > geo.chord(3, 19)
 
 
+@pytest.mark.slow
 def test_fly_route_reports_and_records(tmp_path, capsys):
     rrd = tmp_path / "f.rrd"
     assert main(["--json", "fly-route", str(BUNDLED_PLANT), "--views", "0,5", "--rrd", str(rrd)]) == 0

@@ -102,15 +102,20 @@ def test_a_folder_or_missing_scenario_is_one_line(tmp_path, capsys):
     ("foo", "neither udpin"), ("udpin:127.0.0.1:99999", "port from 0 to 65535"), ("udpout:14550", "HOST:PORT"),
     ("tcp:127.0.0.1:x", "HOST:PORT"), ("udpin://127.0.0.1:14550", "without the '//'"),
     ("udpin:[::1]:14550", "IPv4"), ("udpout::14550", "a host to send to")])
-def test_a_bad_mavlink_address_is_one_line_before_any_planning(command, address, message, capsys, tmp_path):
-    import time
+def test_a_bad_mavlink_address_is_one_line_before_any_planning(command, address, message, capsys, tmp_path,
+                                                                monkeypatch):
+    import leafnbv.scenarios.mavlink.dry_run as dry_run_module
+    import leafnbv.scenarios.mavlink.serve as serve_module
 
-    t = time.perf_counter()
+    def no_planning(*a, **k):  # the address is checked before the scenario is even read
+        raise AssertionError("the scenario was loaded (and the scan would be planned) before the address check")
+
+    for module in (dry_run_module, serve_module):
+        monkeypatch.setattr(module, "load_scenario", no_planning)
     assert main(["mavlink", command, "demo", "--connect", address, "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert message in err and address in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "o").exists()  # nothing was planned or written
-    assert time.perf_counter() - t < 5  # checked before the scan is planned (a plan takes ~10 s)
 
 
 @pytest.mark.parametrize("address", ["udpin:127.0.0.1:14550", "udp:0.0.0.0:14550", "tcpin:0.0.0.0:5760", "tcpin::5760",

@@ -10,6 +10,7 @@ from leafnbv.scenarios.cli.main import main
 REDUCED = ["--set", "views.n_rows=3", "--set", 'planner.budget="B1"', "--set", "camera.width=160", "--set", "camera.height=90"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("flavour,loss", [("ardupilot", "0.1"), ("px4", "0")])
 def test_dry_run_flies_the_whole_mission(tmp_path, capsys, flavour, loss):
     """Our ground side reads the flavour from the HEARTBEAT and starts the mission in that autopilot's

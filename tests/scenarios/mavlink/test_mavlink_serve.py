@@ -17,6 +17,8 @@ from pymavlink import mavutil  # noqa: E402
 from leafnbv.flight.mavlink.link import GroundLink, LinkParams, open_connection  # noqa: E402
 from leafnbv.scenarios.mavlink.dry_run import dry_run, free_udp_port  # noqa: E402
 
+pytestmark = [pytest.mark.interop, pytest.mark.slow]  # real ground stations / processes
+
 REDUCED = ["--set", "views.n_rows=3", "--set", 'planner.budget="B1"', "--set", "camera.width=160",
            "--set", "camera.height=90"]
 
@@ -61,17 +63,24 @@ def test_serve_on_tcpin_streams_telemetry_and_stops_cleanly_on_ctrl_c(tmp_path):
         g = GroundLink(conn, 1, 1, LinkParams(timeout=1.0))
         hb = g.wait_heartbeat(30)
         assert hb.autopilot == mavutil.mavlink.MAV_AUTOPILOT_PX4 and g.flavour.name == "px4"
-        counts, t0 = {}, time.monotonic()
-        while time.monotonic() - t0 < 4.0:  # real time (speed 1): the rates a ground station sees
-            m = conn.recv_match(blocking=True, timeout=0.05)
-            if m is not None and m.get_srcSystem() == 1:
+        # 4 s of the vehicle's own clock (GLOBAL_POSITION_INT.time_boot_ms), not of ours: the streams are
+        # scheduled on vehicle time, so the counts hold however loaded this machine is
+        counts, t_start, t_now, end = {}, None, None, time.monotonic() + 120  # the deadline only ends a hang
+        while t_now is None or t_now - t_start < 4000:
+            assert time.monotonic() < end, f"4 s of vehicle time never went by: {counts}"
+            m = conn.recv_match(blocking=True, timeout=0.5)
+            if m is None or m.get_srcSystem() != 1:
+                continue
+            if m.get_type() == "GLOBAL_POSITION_INT":
+                t_start = m.time_boot_ms if t_start is None else t_start
+                t_now = m.time_boot_ms
+            if t_start is not None:
                 counts[m.get_type()] = counts.get(m.get_type(), 0) + 1
-        # nominal counts in 4 s, with room below for a loaded machine that delays the vehicle's loop
-        assert 2 <= counts.get("HEARTBEAT", 0) <= 6, counts  # 1 Hz
-        for kind in ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "ATTITUDE"):  # 10 Hz
-            assert 24 <= counts.get(kind, 0) <= 50, (kind, counts)
+        assert 2 <= counts.get("HEARTBEAT", 0) <= 6, counts  # 1 Hz of wall time (as ground stations judge it)
+        for kind in ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "ATTITUDE"):  # 10 Hz: 41 from 0 to 4 s inclusive
+            assert 38 <= counts.get(kind, 0) <= 43, (kind, counts)
         for kind in ("SYS_STATUS", "EXTENDED_SYS_STATE", "MISSION_CURRENT", "GPS_RAW_INT"):  # 2 Hz
-            assert 5 <= counts.get(kind, 0) <= 11, (kind, counts)
+            assert 7 <= counts.get(kind, 0) <= 10, (kind, counts)
         assert counts.get("HOME_POSITION", 0) >= 1
     finally:
         if conn is not None:
@@ -109,12 +118,11 @@ def test_ctrl_c_mid_flight_stops_at_once_and_writes_everything(tmp_path):
                 break
         else:
             raise AssertionError("the vehicle never took off")
-        t0 = time.monotonic()
     finally:
         if conn is not None:
             conn.close()
         code, text = _stop(p, timeout=30)
-    assert code == 0 and time.monotonic() - t0 < 10, text[-2000:]
+    assert code == 0, text[-2000:]  # _stop allows 30 s only so that a hang ends; "at once" is the state below
     summary = json.loads((out / "serve.json").read_text())
     assert summary["stopped_by"] == "Ctrl-C" and summary["armed"] and not summary["landed"]  # stopped in the air
     assert summary["vehicle_status"] == "EXECUTING" and 0 < summary["flight_seconds"] < 20

@@ -21,6 +21,8 @@ pytest.importorskip("MAVProxy", reason="MAVProxy is installed by `make test` (pi
 
 from leafnbv.flight.mavlink.mission import read_wpl  # noqa: E402
 
+pytestmark = [pytest.mark.interop, pytest.mark.slow]  # real ground stations / processes
+
 
 class MAVProxy:
     def __init__(self, port: int, cwd: Path):

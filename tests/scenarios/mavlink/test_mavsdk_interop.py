@@ -21,6 +21,8 @@ from mavsdk.plugins.telemetry.telemetry import LandedState, Telemetry  # noqa: E
 
 from leafnbv.flight.mavlink.mission import MissionItem as OurItem, read_wpl  # noqa: E402
 
+pytestmark = [pytest.mark.interop, pytest.mark.slow]  # real ground stations / processes
+
 REDUCED = ["views.n_rows=3", 'planner.budget="B1"', "camera.width=160", "camera.height=90"]
 FIELDS = ("seq", "frame", "command", "current", "autocontinue", "param1", "param2", "param3", "param4", "x", "y", "z",
           "mission_type")
@@ -260,7 +262,8 @@ def test_our_dry_run_drives_mavsdk_server_plugins_as_a_px4_style_vehicle(tmp_pat
         th = threading.Thread(target=lambda: box.setdefault("s", dry_run(
             "demo", tmp_path / "dry", connect=f"udpin:127.0.0.1:{port}", overrides=REDUCED, flight_timeout=60)))
         th.start()
-        time.sleep(0.5)  # our side listens first (udpin), MAVSDK's sends to it
+        # no wait for our side to listen (udpin): MAVSDK's server repeats its HEARTBEAT every second, so
+        # the link comes up whichever side starts first
         server = Px4StyleVehicle(port)
         th.join(120)
         s = box["s"]

@@ -27,6 +27,7 @@ def test_presets_exist():
     assert {"demo.toml", "paper_offline.toml", "closed_loop_grid.toml", "paper.toml"} <= names
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("preset", PRESETS, ids=lambda p: p.name)
 def test_every_preset_runs_reduced(preset, tmp_path):
     kind, _ = load_scenario(preset)
@@ -51,6 +52,7 @@ def test_every_preset_runs_reduced(preset, tmp_path):
         assert "B1_20220513_a" in (tmp_path / "out" / "table_f1.md").read_text()
 
 
+@pytest.mark.slow
 def test_mission_is_deterministic_and_compare_prints_both(tmp_path):
     ov = REDUCED["mission"]
     a = run_scenario(DEMO, ov + ["output.rrd=false"], tmp_path / "a", progress=False)
@@ -61,6 +63,7 @@ def test_mission_is_deterministic_and_compare_prints_both(tmp_path):
     assert "flown_tour_m" in table and table.count("COMPLETED") == 2
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("raised, status", [(RuntimeError("simulated crash"), "FAILED"),
                                            (KeyboardInterrupt(), "INTERRUPTED")], ids=["crash", "ctrl-c"])
 def test_a_stopped_mission_ends_in_a_final_status_keeping_what_it_saw(tmp_path, monkeypatch, raised, status):
@@ -85,6 +88,7 @@ def test_a_stopped_mission_ends_in_a_final_status_keeping_what_it_saw(tmp_path, 
     assert (tmp_path / "reconstruction.ply").exists() and (tmp_path / "steps.csv").read_text().count("\n") == 4
 
 
+@pytest.mark.slow
 def test_a_mission_into_a_used_folder_replaces_every_output(tmp_path):
     """Regression: a failed run left the previous run's reconstruction and figure beside its own summary,
     and a temporary file from a killed write stayed for ever."""

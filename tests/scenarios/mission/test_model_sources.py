@@ -40,6 +40,7 @@ def three_missions(last_week):
     return out
 
 
+@pytest.mark.slow
 def test_prior_and_observed_missions_complete_and_say_what_they_planned_on(three_missions):
     for model, rec in three_missions.items():
         assert rec.status.value == "COMPLETED", (model, rec.detail)
@@ -72,6 +73,7 @@ def test_the_f1_reference_is_the_truths_whatever_the_model(three_missions):
         assert np.percentile(tree.query(rec.recon.points)[0], 95) < 0.004
 
 
+@pytest.mark.slow
 def test_a_mission_on_last_weeks_scan_runs_from_the_cli(tmp_path, capsys, last_week):
     """On a prior file, here last week's scan of the bundled plant moved 2 cm: ICP places it, the summary
     reports the residual."""
@@ -112,6 +114,7 @@ def test_a_prior_file_counts_by_its_content_in_the_run_id(tmp_path):
     assert t1.id == t2.id
 
 
+@pytest.mark.slow
 def test_the_model_sources_preset_expands_and_an_offline_grid_plans_on_a_prior(tmp_path):
     sw = load_sweep(SCENARIOS_DIR / "sweeps" / "model_sources.toml")
     assert len(sw.runs) == 1134 and sw.duplicates == 234  # truth runs do not depend on prior_age

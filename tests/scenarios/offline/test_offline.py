@@ -19,6 +19,7 @@ def _rows(out, overrides=SMALL):
     return [paper_row(r) for r in finished_records(load_sweep(PAPER, overrides), out)]
 
 
+@pytest.mark.slow
 def test_grid_outputs_resume_and_determinism(tmp_path):
     r = run_grid(PAPER, tmp_path / "a", SMALL, progress=False)
     assert r["runs"] == r["done"] == 2 * 4 and r["ran"] == 8
@@ -37,11 +38,18 @@ def test_grid_outputs_resume_and_determinism(tmp_path):
     again = run_grid(PAPER, tmp_path / "a", SMALL, progress=False)
     assert again["ran"] == 0 and again["done"] == 8
     assert {i: result_file(tmp_path / "a", i).stat().st_mtime_ns for i in stamps} == stamps
-    # determinism: a fresh grid gives the same numbers
+    # determinism: a fresh grid gives the same numbers.  The oracle is bounded by wall time
+    # (oracle_time_limit): on a loaded machine it may stop at its incumbent, so its rows are compared only
+    # where both grids solved it to optimality; every heuristic row is compared
     run_grid(PAPER, tmp_path / "b", SMALL, progress=False)
-    strip = lambda rs: sorted(({k: v for k, v in x.items() if not k.startswith("seconds") and k != "oracle"} for x in rs),
-                              key=lambda x: x["id"])
-    assert strip(_rows(tmp_path / "b")) == strip(rows)
+    optimal = lambda r: r["method"] != "oracle" or r["oracle"]["status"] == "optimal"
+    strip = lambda rs: {x["id"]: {k: v for k, v in x.items() if not k.startswith("seconds") and k != "oracle"}
+                        for x in rs}
+    a, b = strip(rows), strip(_rows(tmp_path / "b"))
+    both = {i for i in a if optimal(next(r for r in rows if r["id"] == i))} & \
+        {r["id"] for r in _rows(tmp_path / "b") if optimal(r)}
+    assert sum(a[i]["method"] != "oracle" for i in both) == 6
+    assert {i: b[i] for i in both} == {i: a[i] for i in both}
     table = (tmp_path / "b" / "table_f1.md").read_text()
     assert "B1_20220513_a" in table and "**mean B1**" in table
     assert (tmp_path / "b" / "f1_vs_stage.png").stat().st_size > 1000
@@ -86,6 +94,7 @@ def test_paper_preset_loads_with_overrides(tmp_path):
         load_offline(tmp_path / "missing.toml")
 
 
+@pytest.mark.slow
 def test_rendered_visibility_grid(tmp_path):
     one = SMALL[:3] + ['planner.budgets=["B1"]', 'planner.methods=["rh-cig"]', "run.workers=1"]
     run_grid(PAPER, tmp_path / "r", one + ['visibility.model="render"'], progress=False)

@@ -53,6 +53,7 @@ def scans(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("setting", ["field", "table", "pot"])
 def test_a_mission_flies_every_setting_without_touching_ground_table_or_pot(scans, setting, tmp_path, capsys):
     f = scans[setting]
@@ -85,6 +86,7 @@ def test_fly_route_at_ground_level_completes(scans, setting, capsys):
     assert s["status"] == "OK", s["hit"]
 
 
+@pytest.mark.slow
 def test_the_pot_occludes_the_camera(tmp_path):
     """A camera looking at the pot sees the pot, not what stands behind it (the pot was not in the world)."""
     from leafnbv.planner.views import look_at_rotation
@@ -113,6 +115,7 @@ def test_the_pot_occludes_the_camera(tmp_path):
     assert np.isnan(seen).mean() > 0.5 or np.nanmin(seen) > 0.25  # the camera looks through where the pot stood
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("setting", ["field", "table", "pot"])
 def test_a_mavlink_dry_run_flies_every_setting_from_the_pad_and_back(scans, setting, tmp_path, capsys):
     """On scans our writer did not make, the exported mission's home is the mission's pad on the ground, and

@@ -114,6 +114,7 @@ def test_a_run_that_kills_its_worker_every_time_is_failed_and_the_rest_finish(tm
     assert bad["id"] == poison.id and "worker process died" in bad["error"]
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_survives_a_killed_worker(tmp_path, sweep_file):
     pytest.importorskip("dask.distributed")
     from leafnbv.scenarios.sweep.executors import DaskExecutor
@@ -180,6 +181,7 @@ def _done_in(out) -> int:
         return 0  # not created yet
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig, workers", [(signal.SIGKILL, 1), (signal.SIGKILL, 2), (signal.SIGTERM, 2),
                                          (signal.SIGINT, 1), (signal.SIGINT, 2)],
                          ids=["killed", "killed-pool", "terminated-pool", "ctrl-c", "ctrl-c-pool"])
@@ -190,15 +192,16 @@ def test_a_stopped_sweep_resumes_without_losing_or_redoing(tmp_path, sig, worker
     end = time.monotonic() + 120
     while _done_in(out) < 3 and proc.poll() is None and time.monotonic() < end:
         time.sleep(0.02)
+    done_at_signal = _done_in(out)
     proc.send_signal(sig)
-    t_signal = time.monotonic()
-    _, err = proc.communicate(timeout=60)
-    assert time.monotonic() - t_signal < 10, "the sweep did not stop promptly"
+    _, err = proc.communicate(timeout=60)  # the timeout only ends a hang; promptness is counted below
     assert proc.returncode == {signal.SIGKILL: -9, signal.SIGTERM: 143, signal.SIGINT: 130}[sig], err
     if sig != signal.SIGKILL:
         assert ("interrupted" in err or "terminated" in err) and "Traceback" not in err
     before = {r["id"]: r["finished_at"] for r in ResultStore(out).rows()}
     assert 3 <= len(before) < 16, "the sweep was not stopped mid-way"
+    # stopped promptly: no run was started after the signal, only those in flight could still finish
+    assert len(before) <= done_at_signal + workers, (done_at_signal, len(before))
     assert _left_running(out) == [], "the stopped sweep left worker processes running"
     assert sweep_status(spec, out)["pending"] == 16 - len(before)
     proc = _sweep_process(spec, out, cache)  # the same command resumes (regression: orphans held the lock)

@@ -22,6 +22,7 @@ def test_agreement_by_hand():
     assert agreement(np.array([], int), np.array([], int), mask).iou == 1.0
 
 
+@pytest.mark.slow
 def test_reduced_validation_writes_tables_and_a_readable_recording(tmp_path):
     cloud = generate_plant("B", 1, 0).cloud.voxel_downsample(0.003)
     rrd = tmp_path / "v.rrd"

@@ -35,6 +35,7 @@ def mission(tmp_path_factory):
     return rec, summary, read_recording(out / "mission.rrd")
 
 
+@pytest.mark.slow
 def test_the_blueprint_opens_on_scene_camera_images_and_one_plot(mission):
     _, _, c = mission
     (scene,) = c.views_of("3D")

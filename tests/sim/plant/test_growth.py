@@ -29,6 +29,7 @@ def test_the_life_has_the_published_counts_at_every_stage(cultivar):
     assert 0.8 <= min(life.area_scale) and max(life.area_scale) <= 1.2  # the fit, not the correction, sizes leaves
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("cultivar", ["A", "B"])
 def test_a_leaf_of_stage_k_is_the_same_leaf_at_k_plus_1(cultivar):
     series = generate_series(cultivar, range(1, N_STAGES + 1), seed=0)

@@ -118,6 +118,7 @@ def test_render_depth_follows_the_point_spacing():
     assert MeshParams.render().depth is None and MeshParams.paper().depth == 9
 
 
+@pytest.mark.slow
 def test_leaves_are_meshed_in_parallel_into_the_same_cache(tmp_path):
     from leafnbv.sim.plant.mesh_cache import mesh_leaves
 

@@ -21,6 +21,7 @@ def _error(found, applied):
     return np.linalg.norm(e[:3, 3]) * 1e3, np.degrees(np.arccos(np.clip((np.trace(e[:3, :3]) - 1) / 2, -1, 1)))
 
 
+@pytest.mark.slow
 def test_icp_recovers_a_known_offset_of_last_weeks_scan_and_reports_its_residual():
     current = generate_plant("A", 7, 0).cloud.voxel_downsample(0.002)
     prior = generate_plant("A", 6, 0).cloud.voxel_downsample(0.002)
