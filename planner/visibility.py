@@ -53,6 +53,11 @@ def points_digest(points: np.ndarray) -> str:
     return hashlib.sha1(np.ascontiguousarray(points, dtype=np.float64).tobytes()).hexdigest()
 
 
+def _cores() -> int:
+    """Processors this process may run on."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
 def _default_cache() -> Path | None:
     env = os.environ.get("LEAFNBV_CACHE")
     return Path(env) / "visibility" if env else Path.home() / ".cache" / "leafnbv" / "visibility"
@@ -107,6 +112,21 @@ class CachedVisibility:
         self._memo[key] = hit
         return hit
 
+    thread_safe = False
+    """True where ``compute`` may run on several threads at once (it releases the GIL, shares no state)."""
+
+    def visible_all(self, views, workers: int | None = None) -> list[np.ndarray]:
+        """``[visible(v) for v in views]``; where :attr:`thread_safe`, on ``workers`` threads (default: the
+        machine's cores).  Each view is computed alone, so the result is the same either way."""
+        views = list(views)
+        n = min(len(views), workers or _cores())
+        if not self.thread_safe or n < 2:
+            return [self.visible(v) for v in views]
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(n) as pool:
+            return list(pool.map(self.visible, views))
+
 
 class HPRVisibility(CachedVisibility):
     """The paper's visibility model: HPR on the model cloud from the camera centre.
@@ -125,6 +145,8 @@ class HPRVisibility(CachedVisibility):
         self.radius = float(radius)
         self.frustum = frustum
         super().__init__(plant_key or points_digest(self.points), cache_dir)
+
+    thread_safe = True  # Open3D's hidden_point_removal releases the GIL: two views run on two cores
 
     def params_key(self) -> str:
         return f"hpr-v1 r={self.radius!r} frustum={self.frustum!r}"

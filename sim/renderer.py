@@ -12,8 +12,8 @@ from leafnbv.sim.world import SimWorld
 class WorldRenderer:
     """Implements ``planner.visibility.Renderer`` by rendering a :class:`SimWorld` at a view's pose.
 
-    ``key`` names the plant and camera so cached visibility is never reused
-    across scenes or intrinsics.
+    ``key`` names the plant, the world's bodies (their meshes) and the camera, so
+    cached visibility is never reused across scenes, meshings or intrinsics.
     """
 
     world: SimWorld
@@ -24,7 +24,8 @@ class WorldRenderer:
 
     @property
     def key(self) -> str:
-        return f"{self.plant_key} {self.intrinsics!r} noise={self.noise!r}"
+        bodies = self.world.plant.digest if self.world.plant is not None else "no-plant"
+        return f"{self.plant_key} bodies={bodies} {self.intrinsics!r} noise={self.noise!r}"
 
     def render_view(self, view) -> DepthFrame:
         return render(self.world, view.cam_to_world(), self.intrinsics, self.noise, self.rng)

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from leafnbv.sim.plant.mesh_cache import default_cache_dir, mesh_leaves
-from leafnbv.sim.plant.meshing import LeafMesh, MeshParams, blob_mesh, cube_blob_mesh
+from leafnbv.sim.plant.meshing import LeafMesh, MeshParams, blob_mesh, cube_blob_mesh, sampled_surface_mesh
 from leafnbv.sim.plant.obj import write_obj
 from leafnbv.sim.plant.cloud import BACKGROUND, LEAF_CLASSES, PLANT_CLASSES, SCENE_CLASSES, PlantCloud
 
@@ -71,6 +71,8 @@ class PlantBodies:
     leaf_meshes: tuple[LeafMesh, ...]
     ground_z: float
     scene_meshes: tuple = ()
+    digest: str = ""
+    """SHA-1 of every body's mesh: what a camera in this world can see (cache keys of rendered results)."""
 
 
 class SimWorld:
@@ -135,6 +137,7 @@ class SimWorld:
         obj_dir = cache / "bodies"
         mp = self.params.mesh
         body_leaf, body_organ, meshes, scene = {}, {}, [], []
+        bodies_hash = hashlib.sha1()
         organs = []
         for k, idx in enumerate(cloud.leaf_slices()):
             cls, inst = (int(x) for x in cloud.leaf_keys[k])
@@ -146,8 +149,13 @@ class SimWorld:
             pts = cloud.points[other & (cloud.class_ids == cls) & (cloud.instance_ids == inst)]
             if len(pts) >= self.params.organ_min_points:
                 organs.append((-1, int(cls), int(inst), pts))
-        # every leaf meshed (in parallel where not cached yet) before anything is loaded
-        leaf_meshes = mesh_leaves([o[3] for o in organs if o[0] >= 0], mp, cache, progress=progress, label=cloud.name)
+        # every leaf meshed (in parallel where not cached yet) before anything is loaded; a generated plant
+        # brings the surfaces its points were sampled from, and those are its leaves
+        if cloud.leaf_surfaces is not None:
+            leaf_meshes = [sampled_surface_mesh(o[3], *cloud.leaf_surfaces[o[0]]) for o in organs if o[0] >= 0]
+        else:
+            leaf_meshes = mesh_leaves([o[3] for o in organs if o[0] >= 0], mp, cache, progress=progress,
+                                      label=cloud.name)
         it = organs
         if progress:
             from tqdm import tqdm
@@ -168,6 +176,7 @@ class SimWorld:
                 v, f = blob_mesh(pts, self.params.organ_voxel, 0.6 * self.params.organ_voxel)
                 two_sided = False
             h = hashlib.sha1(v.tobytes() + f.tobytes()).hexdigest()[:20]
+            bodies_hash.update(h.encode())
             path = obj_dir / f"{h}.obj"
             if not path.exists():
                 write_obj(path, v, f, two_sided=two_sided)
@@ -180,5 +189,7 @@ class SimWorld:
         if self.params.ground:
             ground_z = cloud.ground_z()
             self.add_ground(ground_z)
-        self.plant = PlantBodies(body_leaf, body_organ, tuple(meshes), ground_z, tuple(scene))
+        bodies_hash.update(repr(ground_z).encode())
+        self.plant = PlantBodies(body_leaf, body_organ, tuple(meshes), ground_z, tuple(scene),
+                                 bodies_hash.hexdigest()[:16])
         return self.plant

@@ -172,9 +172,10 @@ def _write_products(rec, out: Path) -> None:
         from leafnbv.sim.plant.obj import write_obj
 
         # meshes for looking at (surface metrics use the paper's setting): the noisy reconstruction thinned to
-        # 2 mm, about the sensor's error at the views' range, and Poisson at depth 6 (2.5 mm cells on a 15 cm leaf)
+        # 2 mm, about the sensor's error at the views' range, as a Delaunay sheet with no edge over 8 mm
+        # (Poisson took ~0.3 s a leaf, most of a cold demo's output time)
         ids = np.unique(cloud.instance_ids)
-        params = MeshParams(depth=6, voxel=0.002)
+        params = MeshParams(voxel=0.002, surface="sheet")
         for k, m in zip(ids, mesh_leaves([cloud.points[cloud.instance_ids == k] for k in ids], params)):
             if m.method != "none":
                 write_obj(out / "meshes" / f"leaf_{int(k):03d}.obj", m.vertices, m.triangles)

@@ -35,7 +35,7 @@ def _hpr(s: MissionScenario, intrinsics, cache: bool):
     def predict(model: PlantCloud, views):
         vis = HPRVisibility(model.points, s.visibility.radius, frustum, plant_key=model.digest(),
                             cache_dir=None if cache else False)
-        return [vis.visible(v) for v in views]
+        return vis.visible_all(views)
 
     return predict
 

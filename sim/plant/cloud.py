@@ -65,6 +65,23 @@ def _frozen(a: np.ndarray, dtype) -> np.ndarray:
     return out
 
 
+def _checked_surfaces(surfaces, n_leaves: int) -> tuple:
+    """``surfaces`` as a tuple of frozen (vertices, triangles) pairs, one per leaf; ValueError if malformed."""
+    surfaces = tuple(surfaces)
+    if len(surfaces) != n_leaves:
+        raise ValueError(f"leaf_surfaces has {len(surfaces)} surfaces for {n_leaves} leaves")
+    out = []
+    for k, (v, f) in enumerate(surfaces):
+        v, f = np.asarray(v, np.float64), np.asarray(f, np.int64)
+        if v.ndim != 2 or v.shape[1] != 3 or f.ndim != 2 or f.shape[1] != 3 or len(f) == 0:
+            raise ValueError(f"leaf surface {k}: vertices must be (V, 3) and triangles (T, 3), T > 0; "
+                             f"got {v.shape} and {f.shape}")
+        if f.min() < 0 or f.max() >= len(v) or not np.isfinite(v).all():
+            raise ValueError(f"leaf surface {k}: triangle indices outside its {len(v)} vertices or vertices not finite")
+        out.append((_frozen(v, np.float64), _frozen(f, np.int64)))
+    return tuple(out)
+
+
 @dataclass(frozen=True, eq=False)
 class PlantCloud:
     """A labelled plant scan.
@@ -80,6 +97,12 @@ class PlantCloud:
             points; derived from ``leaf_keys``, never passed in.
         leaf_keys: (L, 2) int32 the (class, instance) pair of each leaf, in
             ascending order; ``leaf_index == k`` selects leaf ``leaf_keys[k]``.
+        leaf_surfaces: None, or per leaf (aligned with ``leaf_keys``) the
+            surface its points were sampled from: ``(vertices (V, 3) float64
+            metres world, triangles (T, 3) int64)``.  A generated plant knows
+            it, so its world is built without Poisson; a scan read from a file
+            does not.  Every new cloud made from this one (subset, crop,
+            downsample) drops it: its points no longer are the sample.
     """
 
     points: np.ndarray
@@ -88,6 +111,7 @@ class PlantCloud:
     instance_ids: np.ndarray
     name: str = "plant"
     source: str = ""
+    leaf_surfaces: tuple | None = field(default=None, repr=False)
     leaf_index: np.ndarray = field(init=False, repr=False)
     leaf_keys: np.ndarray = field(init=False, repr=False)
 
@@ -118,6 +142,8 @@ class PlantCloud:
         leaf_index[is_leaf] = inverse.reshape(-1)
         set_(self, "leaf_index", _frozen(leaf_index, np.int32))
         set_(self, "leaf_keys", _frozen(keys.reshape(-1, 2), np.int32))
+        if self.leaf_surfaces is not None:
+            set_(self, "leaf_surfaces", _checked_surfaces(self.leaf_surfaces, len(keys)))
 
     # ------------------------------------------------------------------ facts
     def __len__(self) -> int:

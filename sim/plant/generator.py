@@ -33,7 +33,8 @@ from typing import Literal
 import numpy as np
 
 from leafnbv.sim.plant import organs
-from leafnbv.sim.plant.cloud import BERRY, CROWN, EMERGENT_LEAF, FLOWER, LEAF, OTHER, STEM, TABLE, PlantCloud
+from leafnbv.sim.plant.cloud import (BERRY, CROWN, EMERGENT_LEAF, FLOWER, LEAF, LEAF_CLASSES, OTHER, STEM, TABLE,
+                                     PlantCloud)
 from leafnbv.sim.plant.growth import EXPANSION, plant_life
 from leafnbv.sim.plant.stages import StageSpec, stage_spec
 
@@ -130,6 +131,8 @@ class _Builder:
     def __init__(self, seed: int, cultivar: str, stage: int, params: GenParams):
         self.seed, self.cultivar, self.stage, self.params = int(seed), cultivar, int(stage), params
         self.parts: list[tuple[np.ndarray, int, int, np.ndarray]] = []
+        self.surfaces: dict[tuple[int, int], list[tuple[np.ndarray, np.ndarray]]] = {}
+        """(class, instance) of each leaf -> the meshes its points were sampled from (floor applied)."""
         self.floor = -np.inf
         """Metres: points added from now on are lifted to at least this height."""
 
@@ -143,6 +146,10 @@ class _Builder:
         rng = self.rng(cls, inst * 4 + part)
         pts = organs.sample_surface(mesh, spacing, rng, self.params.noise)
         pts[:, 2] = np.maximum(pts[:, 2], self.floor)
+        if cls in LEAF_CLASSES:
+            v = np.array(mesh[0], np.float64)
+            v[:, 2] = np.maximum(v[:, 2], self.floor)  # the surface rests where its points do
+            self.surfaces.setdefault((int(cls), int(inst)), []).append((v, np.asarray(mesh[1], np.int64)))
         base = np.asarray(colour, np.float64)
         shade = base + rng.normal(0.0, jitter, size=3)
         rgb = np.clip(shade + rng.normal(0.0, jitter / 2, size=(len(pts), 3)), 0, 255)
@@ -153,7 +160,16 @@ class _Builder:
         cls = np.concatenate([np.full(len(p[0]), p[1]) for p in self.parts])
         inst = np.concatenate([np.full(len(p[0]), p[2]) for p in self.parts])
         rgb = np.concatenate([p[3] for p in self.parts]).round().astype(np.uint8)
-        return PlantCloud(pts, rgb, cls, inst, name=name, source=source)
+        sampled = {(int(p[1]), int(p[2])) for p in self.parts if len(p[0])}  # a leaf too small has no points
+        # PlantCloud orders its leaves by (class, instance), ascending
+        return PlantCloud(pts, rgb, cls, inst, name=name, source=source,
+                          leaf_surfaces=[_merged(self.surfaces[key]) for key in sorted(self.surfaces) if key in sampled])
+
+
+def _merged(meshes: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+    """One (vertices, triangles) of several meshes (a leaf's leaflets)."""
+    offsets = np.cumsum([0] + [len(v) for v, _ in meshes[:-1]])
+    return np.concatenate([v for v, _ in meshes]), np.concatenate([f + o for (_, f), o in zip(meshes, offsets)])
 
 
 def _petiole_path(base: np.ndarray, azim: float, elev: float, length: float, droop: float) -> np.ndarray:

@@ -27,7 +27,7 @@ def default_cache_dir() -> Path:
 
 def _key(points: np.ndarray, params: MeshParams) -> str:
     h = hashlib.sha1(np.ascontiguousarray(points, dtype=np.float64).tobytes())
-    h.update(repr(sorted(asdict(params).items())).encode())
+    h.update(repr(sorted((k, v) for k, v in asdict(params).items() if (k, v) != ("surface", "poisson"))).encode())
     h.update(b"meshing-v3")  # v3: degenerate leaves unmeshable; depth may follow the spacing
     return h.hexdigest()
 

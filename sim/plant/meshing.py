@@ -52,6 +52,9 @@ class MeshParams:
     """Delaunay fallback drops triangles with an edge longer than this x the median point spacing."""
     max_triangles: int | None = 4000
     """Quadric decimation down to this many triangles (keeps rendering fast); None keeps all."""
+    surface: str = "poisson"
+    """"poisson", or "sheet": straight to the Delaunay sheet on the best-fit plane, with the fallback's edge
+    limit (milliseconds a leaf where Poisson takes a quarter of a second; for meshes to look at)."""
 
     @staticmethod
     def paper() -> "MeshParams":
@@ -64,6 +67,10 @@ class MeshParams:
         to 1 mm.  The D405-like camera at 424 px across 87 degrees sees about 1.8 mm a pixel at 0.4 m
         (FACTS.md), so detail finer than a millimetre never reaches an image."""
         return MeshParams(depth=None, voxel=0.001)
+
+    def __post_init__(self):
+        if self.surface not in ("poisson", "sheet"):
+            raise ValueError(f"surface must be 'poisson' or 'sheet', got {self.surface!r}")
 
 
 def point_spacing(points: np.ndarray, k: int = 8) -> float:
@@ -106,7 +113,8 @@ class LeafMesh:
     Attributes:
         vertices: (V, 3) float64 metres, world frame.
         triangles: (T, 3) int64 vertex indices, single-sided.
-        method: "poisson", "delaunay" (fallback) or "none" (unmeshable; V = T = 0).
+        method: "poisson", "delaunay" (fallback), "surface" (a generated leaf's own
+            surface, :func:`sampled_surface_mesh`) or "none" (unmeshable; V = T = 0).
         n_points: leaf points it was built from.
         surface_to_points_p95: 95th percentile of the distance from points
             sampled on the surface to the nearest leaf point, metres (NaN if none).
@@ -250,6 +258,14 @@ def degeneracy(points: np.ndarray) -> str | None:
     return None
 
 
+def sampled_surface_mesh(points: np.ndarray, vertices: np.ndarray, triangles: np.ndarray) -> LeafMesh:
+    """The :class:`LeafMesh` of a leaf whose (N, 3) metre ``points`` were sampled from the surface
+    (``vertices`` (V, 3) metres, ``triangles`` (T, 3)): a generated leaf.  Method "surface"; its fit
+    statistics are not computed (NaN): the points lie on it up to the generator's noise by construction."""
+    return LeafMesh(np.asarray(vertices, np.float64), np.asarray(triangles, np.int64), "surface", len(points),
+                    float("nan"), float("nan"), "the surface the generator sampled the points from")
+
+
 def mesh_leaf(points: np.ndarray, params: MeshParams = MeshParams()) -> LeafMesh:
     """Mesh one leaf's (N, 3) metre points; never raises (or crashes) on small or degenerate input."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
@@ -263,7 +279,9 @@ def mesh_leaf(points: np.ndarray, params: MeshParams = MeshParams()) -> LeafMesh
     note = ""
     v = f = None
     method = "poisson"
-    if len(points) >= params.min_points:
+    if params.surface == "sheet":
+        note = "sheet asked for"
+    elif len(points) >= params.min_points:
         try:
             v, f = _poisson(points, params)
             if len(f) == 0:

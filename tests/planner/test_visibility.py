@@ -65,3 +65,18 @@ def test_qhull_guards():
         hpr_visible(flat, np.array([0.5, 0.5, 0.0]))
     with pytest.raises(VisibilityError, match="radius"):
         hpr_visible(sphere(10), np.ones(3), radius=0)
+
+
+def test_hpr_of_many_views_on_threads_is_the_same_as_one_by_one():
+    """visible_all spreads HPR over threads; every view's set must equal the serial one, in order."""
+    from leafnbv.planner.views import quarter_cylinder
+    from leafnbv.planner.visibility import HPRVisibility
+
+    rng = np.random.default_rng(3)
+    pts = rng.normal(0, 0.05, size=(3000, 3)) + [0, 0, 0.2]
+    cands = quarter_cylinder(pts.min(0), pts.max(0))
+    serial = [HPRVisibility(pts, cache_dir=False).visible(v) for v in cands.views]
+    threaded = HPRVisibility(pts, cache_dir=False).visible_all(cands.views, workers=3)
+    assert len(threaded) == len(serial) == len(cands)
+    assert all(np.array_equal(a, b) for a, b in zip(serial, threaded))
+    assert len({len(a) for a in serial}) > 1  # views differ: an order mix-up would show

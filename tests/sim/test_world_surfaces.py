@@ -1,0 +1,53 @@
+"""A generated plant's world is built from the surfaces its points were sampled from; a file's by Poisson."""
+
+import numpy as np
+import pytest
+
+from leafnbv.sim.camera import Intrinsics
+from leafnbv.sim.plant.cloud import PlantCloud
+from leafnbv.sim.plant.generator import generate_plant
+from leafnbv.sim.plant.meshing import points_to_mesh_distance
+from leafnbv.sim.renderer import WorldRenderer
+from leafnbv.sim.world import SimWorld
+
+
+@pytest.fixture(scope="module")
+def plant():
+    return generate_plant("B", 2, 0).cloud
+
+
+def test_each_leaf_surface_is_the_one_its_points_lie_on(plant):
+    assert plant.leaf_surfaces is not None and len(plant.leaf_surfaces) == plant.n_leaves
+    for k in range(plant.n_leaves):
+        v, f = plant.leaf_surfaces[k]
+        d = points_to_mesh_distance(plant.leaf_points(k), v, f)
+        assert np.percentile(d, 95) < 0.001  # the generator's 0.2 mm noise, not another leaf's surface
+        if k + 1 < plant.n_leaves:  # and not the next leaf's
+            assert np.median(points_to_mesh_distance(plant.leaf_points(k + 1), v, f)) > 0.003
+
+
+def test_a_new_cloud_drops_the_surfaces_and_bad_ones_are_refused(plant):
+    assert plant.crop_classes((1,)).leaf_surfaces is None
+    assert plant.voxel_downsample(0.003).leaf_surfaces is None
+    with pytest.raises(ValueError, match="surfaces for"):
+        PlantCloud(plant.points, plant.rgb, plant.class_ids, plant.instance_ids, leaf_surfaces=plant.leaf_surfaces[1:])
+    v, f = plant.leaf_surfaces[0]
+    bad = ((v, f + len(v)),) + plant.leaf_surfaces[1:]
+    with pytest.raises(ValueError, match="outside"):
+        PlantCloud(plant.points, plant.rgb, plant.class_ids, plant.instance_ids, leaf_surfaces=bad)
+
+
+@pytest.mark.slow
+def test_the_world_uses_them_and_a_scan_from_a_file_is_meshed(plant, tmp_path):
+    as_read = PlantCloud(plant.points, plant.rgb, plant.class_ids, plant.instance_ids, name=plant.name)
+    with SimWorld() as a, SimWorld() as b:
+        a.load_plant(plant, cache_dir=tmp_path)
+        b.load_plant(as_read, cache_dir=tmp_path)
+        assert {m.method for m in a.plant.leaf_meshes} == {"surface"}
+        assert {m.method for m in b.plant.leaf_meshes} <= {"poisson", "delaunay", "none"}
+        for m, (v, _) in zip(a.plant.leaf_meshes, plant.leaf_surfaces):
+            assert np.array_equal(m.vertices, v)
+        # rendered results are cached by what the camera can see: the two worlds never share an entry
+        k = Intrinsics.d405()
+        assert a.plant.digest != b.plant.digest
+        assert WorldRenderer(a, k, "p").key != WorldRenderer(b, k, "p").key
