@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import io
 import math
+import os
+import stat
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +32,10 @@ INT32_MAX = 2**31 - 1
 MAX_EXTENT_M = 20.0
 """Metres: a plant scan (plant, pot, table, background) spans a few metres at most; more is an outlier or
 a file in other units."""
+MIN_EXTENT_M = 0.01
+"""Metres: the least a plant scan spans (its bounding box's largest side).  The smallest strawberry plant, a
+rooted runner with its first leaf, spans a few centimetres, a grown one up to a metre with its pot and table;
+the same plant written in metres and read as millimetres spans a millimetre or less."""
 
 
 class PlantFileError(LeafnbvError, ValueError):
@@ -42,18 +48,46 @@ class PlantFileError(LeafnbvError, ValueError):
         super().__init__(f"{where}: {message}")
 
 
+MAX_FILE_BYTES = 4 * 2**30
+"""Bytes: the most a plant file may hold; a LAST-Straw scan of 1.2 M points is ~60 MB, so 4 GiB (~80 M points)
+is far beyond any plant, and a device or a runaway file is refused before it fills memory."""
+_NOT_REGULAR = ((stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+                (stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISSOCK, "a socket"))
+
+
 def _read_bytes(path: Path, probe: bool = False) -> bytes:
-    """The file's bytes (only whether it opens, with ``probe``); a missing, folder or unreadable path is a
-    :class:`PlantFileError`."""
+    """The file's bytes (only whether it can be read, with ``probe``), at most :data:`MAX_FILE_BYTES`.
+
+    What a path resolves to must be a regular file: a device (``/dev/zero`` never ends) or a FIFO (blocks
+    until a writer comes) is refused before it is opened.  A missing, folder, unreadable or too large
+    path is a :class:`PlantFileError`.
+    """
     try:
+        st = os.stat(path)  # follows symlinks: what would be read
+        if stat.S_ISDIR(st.st_mode):
+            raise IsADirectoryError
+        if not stat.S_ISREG(st.st_mode):
+            what = next((name for test, name in _NOT_REGULAR if test(st.st_mode)), "not a file")
+            raise PlantFileError(path, f"not a regular file ({what}): give a plant file (.xyz or .ply)")
+        if st.st_size > MAX_FILE_BYTES:
+            raise PlantFileError(path, _too_large(st.st_size))
         with open(path, "rb") as fh:
-            return b"" if probe else fh.read()
+            if probe:
+                return b""
+            data = fh.read(MAX_FILE_BYTES + 1)  # bounded even if the file grows while it is read
     except FileNotFoundError:
         raise PlantFileError(path, "no such file") from None
     except IsADirectoryError:
         raise PlantFileError(path, "is a folder, not a plant file (.xyz or .ply)") from None
     except OSError as exc:
         raise PlantFileError(path, f"cannot be read ({exc.strerror or exc})") from None
+    if len(data) > MAX_FILE_BYTES:
+        raise PlantFileError(path, _too_large(len(data)))
+    return data
+
+
+def _too_large(n: int) -> str:
+    return f"{n} bytes, more than the {MAX_FILE_BYTES} a plant file may hold (is it a plant scan?)"
 
 
 def _check_extent(path, points_m: np.ndarray, where) -> None:
@@ -133,6 +167,8 @@ def read_xyz(path, require_labels: bool = True, require_leaves: bool = True, nam
         text = _read_bytes(path).decode("utf-8-sig", errors="strict")  # a byte-order mark is not an error
     except UnicodeDecodeError as exc:
         raise PlantFileError(path, f"not a text file ({exc.reason} at byte {exc.start})") from None
+    if "\r" in text:  # CRLF (Windows) and CR alone (old Mac OS) end lines too; line numbers stay the same
+        text = text.replace("\r\n", "\n").replace("\r", "\n")
     first = next(_data_lines(text), None)
     if first is None:
         raise PlantFileError(path, "empty file: no data lines")
@@ -239,9 +275,9 @@ def read_ply(path, require_labels: bool = True, require_leaves: bool = True, nam
     from plyfile import PlyData
 
     path = Path(path)
-    _read_bytes(path, probe=True)  # missing, a folder or unreadable: one clear error
+    data = _read_bytes(path)  # missing, a folder, a device, too large or unreadable: one clear error
     try:
-        ply = PlyData.read(str(path))
+        ply = PlyData.read(io.BytesIO(data))
     except Exception as exc:  # plyfile raises several types for bad headers/bodies
         raise PlantFileError(path, f"not a readable PLY file: {exc}") from None
     if "vertex" not in ply:
@@ -266,6 +302,10 @@ def read_ply(path, require_labels: bool = True, require_leaves: bool = True, nam
         rgb = np.stack([np.asarray(props[k]) for k in ("red", "green", "blue")], axis=1).astype(np.uint8)
     cls = _ply_field(props, "class", "scalar_class")
     inst = _ply_field(props, "instance", "scalar_instance")
+    if (cls is None) != (inst is None):
+        has, lacks = ("class", "instance") if inst is None else ("instance", "class")
+        raise PlantFileError(path, f"PLY vertex has '{has}' but no '{lacks}' property: labels need both (add "
+                                   f"'{lacks}', or drop '{has}' to read the cloud unlabelled)")
     if cls is None or inst is None:
         if require_labels:
             raise PlantFileError(path, "labels (class, instance) were asked for but the PLY has no such vertex fields")
@@ -286,13 +326,29 @@ def read_ply(path, require_labels: bool = True, require_leaves: bool = True, nam
 
 
 def read_plant(path, require_labels: bool = True, require_leaves: bool = True) -> PlantCloud:
-    """Read ``.xyz``/``.txt`` (LAST-Straw) or ``.ply`` by suffix."""
+    """Read a plant: ``.xyz``/``.txt`` (LAST-Straw) or ``.ply`` by suffix, of a plant's size (see
+    :data:`MIN_EXTENT_M`; the format readers take any size, for hand-made test clouds)."""
     suffix = Path(path).suffix.lower()
     if suffix == ".ply":
-        return read_ply(path, require_labels, require_leaves)
-    if suffix in (".xyz", ".txt", ".pts"):
-        return read_xyz(path, require_labels, require_leaves)
-    raise PlantFileError(path, f"unknown plant file type {suffix!r}: use .xyz (LAST-Straw) or .ply")
+        cloud = read_ply(path, require_labels, require_leaves)
+    elif suffix in READ_SUFFIXES:
+        cloud = read_xyz(path, require_labels, require_leaves)
+    else:
+        raise PlantFileError(path, f"unknown plant file type {suffix!r}: use .xyz (LAST-Straw) or .ply")
+    _check_plant_size(path, cloud.points)
+    return cloud
+
+
+READ_SUFFIXES = (".xyz", ".txt", ".pts")
+"""LAST-Straw text suffixes :func:`read_plant` reads (``.ply`` aside)."""
+
+
+def _check_plant_size(path, points_m: np.ndarray) -> None:
+    """The cloud's largest bounding-box side is at least :data:`MIN_EXTENT_M`; else the units hint."""
+    span = float(np.ptp(points_m, axis=0).max()) if len(points_m) else 0.0
+    if span < MIN_EXTENT_M:
+        raise PlantFileError(path, f"the scan spans only {span * 1e3:.3g} mm; a plant spans centimetres to a metre "
+                                   f"or so (a file in metres, not in millimetres? LAST-Straw files are in mm)")
 
 
 def write_plant(cloud: PlantCloud, path) -> Path:

@@ -52,3 +52,22 @@ def test_generate_a_series_keeps_leaf_ids(tmp_path, capsys):
     assert s["leaves_over_the_series"] == len({i for x in ids for _, i in x})
     assert main(["plant", "generate", "--stages", "9-2", "-o", str(tmp_path / "x")]) == 2
     assert "--stages '9-2'" in capsys.readouterr().err
+
+
+def test_a_plant_file_in_metres_gets_the_units_hint_in_info_and_run(tmp_path, capsys):
+    """Regression (issue 22, item 13): 'plant info' accepted a 0.3 mm plant and 'run' blamed views.min_altitude."""
+    from leafnbv import SCENARIOS_DIR
+    from leafnbv.sim.plant.cloud import PlantCloud
+    from leafnbv.sim.plant.generator import generate_plant
+    from leafnbv.sim.plant.io import write_xyz
+
+    c = generate_plant("B", 1, 0).cloud.voxel_downsample(0.01)
+    f = write_xyz(PlantCloud(c.points / 1000, c.rgb, c.class_ids, c.instance_ids), tmp_path / "metres.xyz")
+    assert main(["plant", "info", str(f)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and err.count("\n") == 1 and "metres.xyz: the scan spans only" in err
+    assert "not in millimetres?" in err
+    assert main(["run", str(SCENARIOS_DIR / "demo.toml"), "--no-rrd", "--out", str(tmp_path / "o"),
+                 "--set", f"plant.file={json.dumps(str(f))}"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "not in millimetres?" in err and "min_altitude" not in err

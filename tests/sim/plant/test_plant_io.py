@@ -94,7 +94,7 @@ def test_unlabelled_file_reads_unlabelled_and_writes_six_columns(tmp_path):
     assert not c.labelled and c.n_leaves == 0
     out = write_xyz(c, tmp_path / "u2.xyz")
     assert out.read_text().splitlines()[1].count(" ") == 5
-    np.testing.assert_allclose(read_plant(out, require_labels=False).points, c.points)
+    np.testing.assert_allclose(read_xyz(out, require_labels=False).points, c.points)
 
 
 @pytest.mark.parametrize(
@@ -194,3 +194,63 @@ def test_a_folder_is_not_a_plant_file(tmp_path):
     (tmp_path / "p.xyz").mkdir()
     with pytest.raises(PlantFileError, match=r"p.xyz: is a folder"):
         read_xyz(tmp_path / "p.xyz")
+
+
+def test_a_symlink_to_a_device_or_a_fifo_is_refused_not_read(tmp_path):
+    """Regression (issue 22, item 7): a link to /dev/zero grew memory without end; a FIFO blocked forever."""
+    import os
+
+    (tmp_path / "zero.xyz").symlink_to("/dev/zero")
+    with pytest.raises(PlantFileError, match=r"zero.xyz: not a regular file \(a character device\)"):
+        read_plant(tmp_path / "zero.xyz")
+    os.mkfifo(tmp_path / "pipe.ply")
+    with pytest.raises(PlantFileError, match=r"pipe.ply: not a regular file \(a FIFO"):
+        read_plant(tmp_path / "pipe.ply")
+
+
+def test_a_file_larger_than_the_bound_is_refused_before_it_is_read(tmp_path, monkeypatch):
+    import leafnbv.sim.plant.io as pio
+
+    f = tmp_path / "big.xyz"
+    f.write_text("1 2 3 4 5 6 1 0\n" * 100)
+    monkeypatch.setattr(pio, "MAX_FILE_BYTES", 1000)
+    with pytest.raises(PlantFileError, match=r"big.xyz: 1600 bytes, more than the 1000 a plant file"):
+        read_xyz(f)
+    with pytest.raises(PlantFileError, match=r"more than the 1000"):
+        read_ply(write_ply(_cloud(100), tmp_path / "big.ply"))
+
+
+def test_cr_only_line_endings_are_read(tmp_path):
+    """Regression (issue 22, item 12): old-Mac line endings read as 'empty file: no data lines'."""
+    f = tmp_path / "cr.xyz"
+    f.write_bytes(b"//X Y Z R G B class instance\r1 2 3 4 5 6 1 17\r2 2 3 4 5 6 1 17\r\r")
+    c = read_xyz(f)
+    assert len(c) == 2 and c.leaf_keys.tolist() == [[1, 17]]
+    np.testing.assert_allclose(c.points[1], [0.002, 0.002, 0.003])
+    f.write_bytes(b"1 2 3 4 5 6 1 17\r2 2 x 4 5 6 1 17\r")
+    with pytest.raises(PlantFileError, match=r"cr.xyz:2: column 3 is not a number"):
+        read_xyz(f)
+
+
+def test_a_file_in_metres_gets_the_units_hint(tmp_path):
+    """Regression (issue 22, item 13): a plant written in metres spans 0.3 mm when read as millimetres."""
+    c = _cloud(50)
+    metres = PlantCloud(c.points / 1000.0, c.rgb, c.class_ids, c.instance_ids, name="m")  # what millimetres look like
+    f = write_xyz(metres, tmp_path / "metres.xyz")
+    with pytest.raises(PlantFileError, match=r"metres.xyz: the scan spans only .* mm; a plant spans centimetres "
+                                             r"to a metre .*not in millimetres\?"):
+        read_plant(f)
+    assert len(read_plant(write_xyz(c, tmp_path / "mm.xyz"))) == 50  # the same plant in millimetres is fine
+
+
+def test_a_ply_with_class_but_no_instance_says_so(tmp_path):
+    """Regression (issue 22, item 15): such a file was read as unlabelled without a word."""
+    from plyfile import PlyData, PlyElement
+
+    v = np.zeros(3, dtype=[("x", "f8"), ("y", "f8"), ("z", "f8"), ("class", "i4")])
+    v["x"], v["class"] = [0, 10, 20], 1
+    f = tmp_path / "half.ply"
+    PlyData([PlyElement.describe(v, "vertex")]).write(str(f))
+    for labels in (True, False):
+        with pytest.raises(PlantFileError, match=r"half.ply: PLY vertex has 'class' but no 'instance'"):
+            read_ply(f, require_labels=labels)
