@@ -16,7 +16,9 @@ from leafnbv.planner.methods import POLICY_METHODS, PolicyMethod
 from leafnbv.planner.views import BUDGET_NAMES, BudgetName, CylinderParams
 from leafnbv.scenarios.config.offline import parse_offline
 from leafnbv.scenarios.config.paths import resolve_scenario_path
-from leafnbv.scenarios.config.schema import ConfigError, Range, apply_overrides, parse_scenario, positive, read_toml
+from leafnbv.scenarios.config.schema import (
+    ConfigError, Range, apply_overrides, parse_scenario, positive, read_toml, scenario_kind,
+)
 from leafnbv.scenarios.config.sections import (MetricsSection, PlannerSettings, PlantSection, PlantsSection,
                                                RunSection, VisibilitySection)
 
@@ -380,7 +382,7 @@ def load_scenario(path, overrides=()):
     """``(kind, scenario)`` of a scenario file (or preset name), ``--set`` overrides applied."""
     p = resolve_scenario_path(path)
     data = read_toml(p)
-    kind = data.get("kind", "offline")
+    kind = scenario_kind(data, p)
     return parse_any(apply_overrides(data, list(overrides)) | {"kind": kind}, str(p))
 
 

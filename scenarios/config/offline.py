@@ -12,7 +12,9 @@ from typing import Annotated
 
 from leafnbv.planner.methods import METHODS, Method
 from leafnbv.planner.views import BUDGET_NAMES, BudgetName, CylinderParams
-from leafnbv.scenarios.config.schema import ConfigError, apply_overrides, parse_scenario, positive, read_toml
+from leafnbv.scenarios.config.schema import (
+    ConfigError, apply_overrides, parse_scenario, positive, read_toml, scenario_kind,
+)
 from leafnbv.scenarios.config.sections import (MetricsSection, PlannerSettings, PlantsSection, RunSection,
                                                VisibilitySection)
 
@@ -57,7 +59,8 @@ def parse_offline(data: dict, src: str = "<scenario>") -> OfflineScenario:
 def load_offline(path, overrides=()) -> OfflineScenario:
     """Read and validate an offline scenario file, ``--set`` overrides applied."""
     data = read_toml(path)
-    kind = data.pop("kind", "offline")
+    kind = scenario_kind(data, path)
+    data.pop("kind")
     if kind != "offline":
         raise ConfigError(f"{path}: kind = {kind!r}; 'leafnbv offline' runs offline grids (use 'leafnbv run' for missions)")
     return parse_offline(apply_overrides(data, list(overrides)), str(path))

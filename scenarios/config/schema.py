@@ -88,6 +88,21 @@ def read_toml(path) -> dict:
         raise ConfigError(f"{p}: not valid TOML: {exc}") from None
 
 
+SCENARIO_KINDS = ("mission", "closed_loop_grid", "offline", "sweep")
+"""What a scenario file's top-level ``kind`` may say."""
+
+
+def scenario_kind(data: dict, src) -> str:
+    """The file's ``kind``; a file without one (an empty file too) is a :class:`ConfigError` naming the choices,
+    so an empty file never starts the paper's grid and a kind-less one is not blamed for its first section."""
+    if "kind" not in data:
+        what = "is empty" if not data else "has no 'kind'"
+        choices = ", ".join(f'kind = "{k}"' for k in SCENARIO_KINDS)
+        raise ConfigError(f"{src}: the scenario file {what}: its first line says what it is, one of {choices} "
+                          f"(see scenarios/demo.toml)")
+    return data["kind"]
+
+
 def apply_overrides(data: dict, overrides) -> dict:
     """``["planner.window=2", "seed=3"]`` applied to a TOML dict; values are TOML (a bare word is a string)."""
     out = {k: dict(v) if isinstance(v, dict) else v for k, v in data.items()}

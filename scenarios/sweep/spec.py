@@ -33,7 +33,7 @@ from leafnbv.planner.views import BUDGET_NAMES
 from leafnbv.scenarios.config.mission import MissionScenario, parse_grid, parse_mission
 from leafnbv.scenarios.config.paths import resolve_plant_file, resolve_scenario_path
 from leafnbv.scenarios.config.offline import parse_offline
-from leafnbv.scenarios.config.schema import ConfigError, apply_overrides, plain, read_toml
+from leafnbv.scenarios.config.schema import ConfigError, apply_overrides, plain, read_toml, scenario_kind
 from leafnbv.sim.plant.stages import stage_name
 
 SWEEP_KEYS = ("kind", "base", "set", "axes")
@@ -217,7 +217,7 @@ def load_sweep(path, overrides=()) -> Sweep:
     """Read a sweep file (or a plain scenario, which is a sweep without axes) and expand it into runs."""
     p = resolve_scenario_path(path)
     data = read_toml(p)
-    if data.get("kind") == "sweep":
+    if scenario_kind(data, p) == "sweep":
         unknown = sorted(set(data) - set(SWEEP_KEYS))
         if unknown:
             raise ConfigError(f"{p}: unknown key '{unknown[0]}' in a sweep (known: {', '.join(SWEEP_KEYS)})")
@@ -225,7 +225,7 @@ def load_sweep(path, overrides=()) -> Sweep:
             raise ConfigError(f"{p}: a sweep needs base = \"scenario.toml\" (relative to the sweep file)")
         base_path = (p.parent / data["base"]).resolve()
         base = read_toml(base_path)
-        if base.get("kind") == "sweep":
+        if scenario_kind(base, base_path) == "sweep":
             raise ConfigError(f"{p}: base {data['base']!r} is itself a sweep")
         sets, axes = data.get("set", {}), data.get("axes", {})
         for name, t in (("set", sets), ("axes", axes)):

@@ -122,3 +122,18 @@ def test_addresses_pymavlink_opens_are_accepted(address):
     from leafnbv.flight.mavlink.link import check_address
 
     check_address(address)
+
+
+@pytest.mark.parametrize("command", [["run"], ["offline"], ["sweep"]])
+@pytest.mark.parametrize("text, what", [("", "is empty"), ("# nothing yet\n\n", "is empty"),
+                                        ("[camera]\nwidth = 160\n", "has no 'kind'")])
+def test_an_empty_or_kindless_scenario_is_one_line_naming_kind(tmp_path, capsys, command, text, what):
+    """Regression (issue 22, item 11): an empty file started the 336-run paper grid; a kind-less one failed
+    with "unknown section 'camera'"."""
+    f = tmp_path / "s.toml"
+    f.write_text(text)
+    assert main([*command, str(f), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {f}: the scenario file {what}") and err.count("\n") == 1, err
+    assert 'kind = "mission"' in err and 'kind = "offline"' in err and "camera" not in err
+    assert not (tmp_path / "o").exists()  # nothing started
