@@ -29,3 +29,8 @@ class LeafnbvError(Exception):
 
 def _rebuild(cls, args, kwargs):
     return cls(*args, **kwargs)
+
+
+class LeafnbvWarning(UserWarning):
+    """Something the user should know that did not stop the job; the command line prints it as one
+    ``warning:`` line."""

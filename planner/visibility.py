@@ -89,11 +89,10 @@ class CachedVisibility:
         if hit is not None:
             return hit
         path = self.cache_dir / f"{key}.npy" if self.cache_dir else None
-        if path is not None and path.exists():
-            try:
-                hit = np.load(path, allow_pickle=False).astype(np.int64)
-            except (OSError, ValueError):
-                hit = None
+        if path is not None:
+            from leafnbv.cachefile import read_entry
+
+            hit = read_entry(path, lambda p: np.load(p, allow_pickle=False).astype(np.int64))
         if hit is None:
             hit = np.asarray(self.compute(view), np.int64)
             if path is not None:

@@ -12,8 +12,9 @@ import json
 import signal
 import sys
 import threading
+import warnings
 
-from leafnbv.errors import LeafnbvError
+from leafnbv.errors import LeafnbvError, LeafnbvWarning
 
 
 class Terminated(KeyboardInterrupt):
@@ -44,10 +45,22 @@ def os_error_line(exc: OSError) -> str | None:
     return f"{where}: {exc.strerror or exc}"
 
 
+_show_other_warning = warnings.showwarning
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None):
+    """A :class:`~leafnbv.errors.LeafnbvWarning` as one ``warning:`` line (no source line); others as Python shows them."""
+    if issubclass(category, LeafnbvWarning):
+        print(f"warning: {message}", file=file or sys.stderr)
+    else:
+        _show_other_warning(message, category, filename, lineno, file, line)
+
+
 def main(argv: list[str] | None = None) -> int:
     from leafnbv.scenarios.cli.parser import build_parser
 
     args = build_parser().parse_args(argv)
+    warnings.showwarning = _show_warning
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, _on_sigterm)
     try:

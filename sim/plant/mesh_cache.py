@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from leafnbv.atomicio import atomic_path
+from leafnbv.cachefile import read_entry
 from leafnbv.sim.plant.meshing import LeafMesh, MeshParams, mesh_leaf
 
 
@@ -33,15 +34,14 @@ def _key(points: np.ndarray, params: MeshParams) -> str:
 
 
 def _read_cached(path: Path) -> LeafMesh | None:
-    if not path.exists():
-        return None
-    try:
-        with np.load(path, allow_pickle=False) as z:
+    """The cached mesh, or None (missing, or damaged: then removed with a warning, and rebuilt)."""
+    def read(p: Path) -> LeafMesh:
+        with np.load(p, allow_pickle=False) as z:
             info = json.loads(str(z["meta"]))
             return LeafMesh(z["vertices"].astype(np.float64), z["triangles"].astype(np.int64), info["method"],
                             info["n_points"], info["s2p"], info["p2s"], info.get("note", ""))
-    except (ValueError, KeyError, OSError, EOFError):
-        return None  # a damaged cache entry is rebuilt
+
+    return read_entry(path, read)
 
 
 def mesh_leaf_cached(points: np.ndarray, params: MeshParams = MeshParams(), cache_dir: Path | None = None) -> LeafMesh:

@@ -65,3 +65,18 @@ def test_qhull_guards():
         hpr_visible(flat, np.array([0.5, 0.5, 0.0]))
     with pytest.raises(VisibilityError, match="radius"):
         hpr_visible(sphere(10), np.ones(3), radius=0)
+
+
+@pytest.mark.parametrize("cut", [0, 10, -8])
+def test_a_damaged_disk_cache_entry_is_discarded_with_a_warning_and_rebuilt(tmp_path, cut):
+    """Regression (issue 22, item 10): an empty entry raised EOFError on every rerun."""
+    from leafnbv.cachefile import CacheWarning
+
+    pts = sphere(500)
+    v = view_at([0.2, 0.1, 0.05])
+    first = HPRVisibility(pts, cache_dir=tmp_path).visible(v)
+    (entry,) = tmp_path.glob("*.npy")
+    entry.write_bytes(entry.read_bytes()[:cut])
+    with pytest.warns(CacheWarning, match="damaged cache entry"):
+        again = HPRVisibility(pts, cache_dir=tmp_path).visible(v)
+    assert np.array_equal(first, again) and np.array_equal(np.load(entry), first)

@@ -127,3 +127,18 @@ def test_status_and_report_read_a_store_in_a_read_only_folder(tmp_path, sweep_fi
         assert main(["report", str(spec), "--out", str(out)]) == 2  # its own report folder cannot be written
         err = capsys.readouterr().err
         assert err.startswith("error: ") and "report" in err and "Read-only file system" in err
+
+
+def test_a_truncated_mesh_cache_entry_is_one_warning_and_rebuilt(tmp_path, monkeypatch, capsys):
+    """Regression (issue 22, item 10): a truncated cache entry gave BadZipFile on every rerun."""
+    monkeypatch.setenv("LEAFNBV_CACHE", str(tmp_path / "cache"))
+    f = write_xyz(generate_plant("B", 1, 0).cloud.voxel_downsample(0.006), tmp_path / "p.xyz")
+    assert main(["--json", "plant", "mesh", str(f), "-o", str(tmp_path / "m1")]) == 0
+    entries = sorted((tmp_path / "cache" / "meshes").glob("*.npz"))
+    entries[0].write_bytes(entries[0].read_bytes()[:100])
+    capsys.readouterr()
+    for _ in range(2):  # rebuilt once, then a plain hit
+        assert main(["--json", "plant", "mesh", str(f), "-o", str(tmp_path / "m2")]) == 0
+    err = capsys.readouterr().err
+    assert err.count("warning: damaged cache entry") == 1 and "BadZipFile" in err and "Traceback" not in err
+    assert (tmp_path / "m1" / "meshes.csv").read_text() == (tmp_path / "m2" / "meshes.csv").read_text()

@@ -127,3 +127,19 @@ def test_leaves_are_meshed_in_parallel_into_the_same_cache(tmp_path):
     for x, y in zip(par, one):
         assert x.method == y.method == "poisson" and np.array_equal(x.triangles, y.triangles)
         np.testing.assert_allclose(x.vertices, y.vertices, atol=1e-6)
+
+
+@pytest.mark.parametrize("cut", [0, 10, -8])
+def test_a_damaged_cache_entry_is_discarded_with_a_warning_and_rebuilt(tmp_path, cut):
+    """Regression (issue 22, item 10): a truncated entry gave BadZipFile on every rerun."""
+    from leafnbv.cachefile import CacheWarning
+
+    pts, _ = curved_leaf(2)
+    first = mesh_leaf_cached(pts, cache_dir=tmp_path)
+    (entry,) = (tmp_path / "meshes").glob("*.npz")
+    entry.write_bytes(entry.read_bytes()[:cut])
+    with pytest.warns(CacheWarning, match=r"damaged cache entry .*\.npz.*discarded"):
+        again = mesh_leaf_cached(pts, cache_dir=tmp_path)
+    assert np.array_equal(again.triangles, first.triangles)
+    with np.load(entry) as z:  # rewritten whole
+        assert np.array_equal(z["triangles"], first.triangles)
