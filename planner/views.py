@@ -102,6 +102,10 @@ class CylinderParams:
         lo, hi = self.arc_deg
         if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= hi - lo <= 360):
             raise ValueError(f"arc_deg must be [start, end] degrees with 0 <= end - start <= 360, got {list(self.arc_deg)}")
+        if self.n_columns > 1 and (hi - lo) % 360 == 0:  # both ends are included: the first and last column coincide
+            raise ValueError(f"arc_deg {list(self.arc_deg)}: its ends are the same azimuth: the {self.n_columns} columns "
+                             f"would repeat views (use n_columns = 1, or an arc that ends elsewhere: n columns round "
+                             f"the full circle are [0, 360 - 360/n])")
         if not 0 < self.radius_factor <= 10:
             raise ValueError(f"radius_factor must be in (0, 10] (times the plant's XY extent), got {self.radius_factor}")
         if not 0 <= self.standoff <= 10:

@@ -23,7 +23,7 @@ from leafnbv.sim.plant.cloud import PlantCloud
 from leafnbv.sim.plant.generator import GenParams, generate_plant
 from leafnbv.sim.plant.growth import plant_life
 from leafnbv.sim.plant.scan import ScanArtifacts, apply_artifacts
-from leafnbv.sim.plant.io import read_plant, write_plant, write_xyz
+from leafnbv.sim.plant.io import check_plant_suffix, read_plant, write_plant, write_xyz
 from leafnbv.sim.plant.stages import N_STAGES, stage_name
 
 #: The bundled default plant (generated, cultivar A, stage 7, seed 0, 2 mm voxels).
@@ -34,6 +34,7 @@ def generate(cultivar: str, stage: int, seed: int, out: Path, voxel: float | Non
              setting: str = "pot", scan_density: bool = False, artifacts: ScanArtifacts = ScanArtifacts()) -> dict:
     """Generate a plant and write it (``.xyz`` LAST-Straw millimetres, or ``.ply``); ``scan_density`` and
     ``artifacts`` make it look like a raw scan (:mod:`leafnbv.sim.plant.scan`)."""
+    check_plant_suffix(out)  # before the work: never write what 'plant info' refuses
     t0 = time.perf_counter()
     params = GenParams.scan_density(setting) if scan_density else GenParams(setting=setting)
     plant = generate_plant(cultivar, stage, seed, params)

@@ -6,6 +6,8 @@ from pathlib import Path
 
 COMPARE_KEYS = ("status", "plant", "n_views", "budget_m", "chord_total_m", "planned_total_m", "flown_tour_m",
                 "budget_used_pct", "f1", "precision", "recall", "reconstruction_points")
+SUMMARY_KEYS = ("status", "plant", "scenario", "n_views")
+"""What every mission's ``summary.json`` holds, a failed one's too."""
 
 
 def load_summary(folder) -> dict:
@@ -16,11 +18,19 @@ def load_summary(folder) -> dict:
 
     f = Path(folder) / "summary.json"
     try:
-        return json.loads(f.read_text(encoding="utf-8"))
+        s = json.loads(f.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise LeafnbvError(f"{folder}: no summary.json (is it a mission folder?)") from None
     except (OSError, UnicodeDecodeError, ValueError) as exc:
         raise LeafnbvError(f"{f}: not a readable summary ({exc})") from None
+    if not isinstance(s, dict):
+        raise LeafnbvError(f"{f}: not a mission summary (a JSON object), a JSON {type(s).__name__}")
+    # every summary has the first; one of a mission that flew (a view or more) has the compared values too
+    need = SUMMARY_KEYS + (COMPARE_KEYS if isinstance(s.get("n_views"), int) and s["n_views"] > 0 else ())
+    lacks = [k for k in dict.fromkeys(need) if k not in s]
+    if lacks:
+        raise LeafnbvError(f"{f}: not a mission summary: it lacks {', '.join(lacks)} (written by 'leafnbv run'?)")
+    return s
 
 
 def compare(dirs) -> str:

@@ -328,19 +328,26 @@ def read_ply(path, require_labels: bool = True, require_leaves: bool = True, nam
 def read_plant(path, require_labels: bool = True, require_leaves: bool = True) -> PlantCloud:
     """Read a plant: ``.xyz``/``.txt`` (LAST-Straw) or ``.ply`` by suffix, of a plant's size (see
     :data:`MIN_EXTENT_M`; the format readers take any size, for hand-made test clouds)."""
-    suffix = Path(path).suffix.lower()
-    if suffix == ".ply":
+    check_plant_suffix(path)
+    if Path(path).suffix.lower() == ".ply":
         cloud = read_ply(path, require_labels, require_leaves)
-    elif suffix in READ_SUFFIXES:
-        cloud = read_xyz(path, require_labels, require_leaves)
     else:
-        raise PlantFileError(path, f"unknown plant file type {suffix!r}: use .xyz (LAST-Straw) or .ply")
+        cloud = read_xyz(path, require_labels, require_leaves)
     _check_plant_size(path, cloud.points)
     return cloud
 
 
-READ_SUFFIXES = (".xyz", ".txt", ".pts")
+TEXT_SUFFIXES = (".xyz", ".txt", ".pts")
 """LAST-Straw text suffixes :func:`read_plant` reads (``.ply`` aside)."""
+PLANT_SUFFIXES = (".ply", *TEXT_SUFFIXES)
+
+
+def check_plant_suffix(path) -> None:
+    """A :class:`PlantFileError` unless :func:`read_plant` reads ``path``'s suffix: a writer checks before it
+    works, so it never writes a file the reader then refuses."""
+    suffix = Path(path).suffix.lower()
+    if suffix not in PLANT_SUFFIXES:
+        raise PlantFileError(path, f"unknown plant file type {suffix!r}: use .xyz (LAST-Straw) or .ply")
 
 
 def _check_plant_size(path, points_m: np.ndarray) -> None:

@@ -55,3 +55,13 @@ def test_budgets_and_closed_tour_cost():
     d = distance_matrix(pts)
     assert tour_cost(d, [0, 1, 2]) == pytest.approx(3 + 4 + 5)
     assert tour_cost(d, [0]) == 0.0
+
+
+@pytest.mark.parametrize("arc", [(0, 0), (45, 45), (0, 360), (-90, 270)])
+def test_an_arc_whose_ends_coincide_is_refused_for_more_than_one_column(arc):
+    """Regression (issue 22, item 15): arc_deg = [0, 0] with 3 columns gave every view three times."""
+    with pytest.raises(ValueError, match=r"arc_deg .* same azimuth: the 3 columns would repeat views"):
+        CylinderParams(arc_deg=arc, n_columns=3)
+    CylinderParams(arc_deg=arc, n_columns=1)  # one column at that azimuth is fine
+    cs = quarter_cylinder(np.zeros(3), np.ones(3), CylinderParams(arc_deg=(0, 270), n_columns=4, n_rows=2))
+    assert len({tuple(np.round(v.position, 9)) for v in cs.views}) == 8

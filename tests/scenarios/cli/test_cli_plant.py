@@ -71,3 +71,16 @@ def test_a_plant_file_in_metres_gets_the_units_hint_in_info_and_run(tmp_path, ca
                  "--set", f"plant.file={json.dumps(str(f))}"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "not in millimetres?" in err and "min_altitude" not in err
+
+
+def test_generate_refuses_a_suffix_it_cannot_read_back_before_generating(tmp_path, capsys):
+    """Regression (issue 22, item 15): -o x.csv wrote a file that 'plant info' then refused."""
+    out = tmp_path / "x.csv"
+    assert main(["plant", "generate", "--stage", "1", "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {out}: unknown plant file type '.csv'") and err.count("\n") == 1
+    assert not out.exists()
+    for suffix in (".txt", ".xyz", ".ply"):
+        f = tmp_path / f"x{suffix}"
+        assert main(["plant", "generate", "--stage", "1", "--voxel", "0.01", "-o", str(f)]) == 0
+        assert main(["plant", "info", "--no-occlusion", str(f)]) == 0

@@ -137,3 +137,9 @@ def test_an_empty_or_kindless_scenario_is_one_line_naming_kind(tmp_path, capsys,
     assert err.startswith(f"error: {f}: the scenario file {what}") and err.count("\n") == 1, err
     assert 'kind = "mission"' in err and 'kind = "offline"' in err and "camera" not in err
     assert not (tmp_path / "o").exists()  # nothing started
+
+
+def test_a_zero_arc_with_three_columns_is_one_line_naming_the_key(tmp_path, capsys):
+    assert main(["run", str(DEMO), "--set", "views.arc_deg=[0, 0]", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "[views]" in err and "arc_deg" in err and "repeat views" in err
