@@ -27,8 +27,9 @@ def _umask() -> int:
 def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; rename it onto ``path`` on success.
 
-    An OS error while writing (a full disk, a read-only folder) comes out naming ``path`` if it named
-    no file itself, so the command line can say which file could not be written.
+    An OS error while writing (a full disk, a read-only folder) comes out naming ``path`` where it named
+    no file or the temporary one (the user never asked for ``.NAME.<random>.part``), so the command line
+    says which of the user's files could not be written.
     """
     target = Path(path)
     try:
@@ -43,7 +44,7 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
         os.chmod(tmp_path, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual mode
         os.replace(tmp_path, target)
     except OSError as exc:
-        raise _naming(exc, target) from None
+        raise _naming(exc, target, tmp_path) from None
     finally:
         if tmp_path.exists():
             tmp_path.unlink()
@@ -53,8 +54,11 @@ PART = ".part"
 """Marks temporary files: ``.NAME.<random>.part.EXT`` beside the file being written."""
 
 
-def _naming(exc: OSError, target: Path) -> OSError:
-    if exc.filename is not None:
+def _naming(exc: OSError, target: Path, tmp: Path | None = None) -> OSError:
+    """``exc`` naming ``target`` in place of no file or of the temporary file ``tmp`` (a rename's two names
+    become the target alone)."""
+    names = {str(tmp)} if tmp is not None else set()
+    if exc.filename is not None and str(exc.filename) not in names:
         return exc
     return OSError(exc.errno, exc.strerror or str(exc), str(target))
 
