@@ -11,6 +11,7 @@ an 8-byte big-endian microsecond timestamp and the raw packet, which
 
 from __future__ import annotations
 
+import socket
 import struct
 import time
 from collections import deque
@@ -160,11 +161,41 @@ def check_address(address: str) -> None:
               "(e.g. udpin:127.0.0.1:14550, tcp:127.0.0.1:5760, /dev/ttyACM0,57600)")
 
 
-def open_connection(address: str, system: int, component: int):
-    """``mavutil.mavlink_connection`` for ``address`` (udpin:/udpout:/tcp:/serial), framed per datagram when UDP."""
-    check_address(address)
+TCP_CONNECT_TIMEOUT_S = 5.0
+"""Seconds a ``tcp:`` connect may take: a vehicle or SITL answers within milliseconds; an unroutable address
+would otherwise block for the kernel's SYN retries (minutes) and end as a missing HEARTBEAT."""
+
+
+def _check_tcp_reachable(address: str) -> None:
+    """Connect once to a ``tcp:HOST:PORT`` address within :data:`TCP_CONNECT_TIMEOUT_S` (then close), so a
+    refused, unroutable or silent address is a :class:`MavlinkConnectError` saying so."""
+    host, _, port = address.partition(":")[2].rpartition(":")
     try:
-        conn = mavutil.mavlink_connection(address, source_system=system, source_component=component)
+        socket.create_connection((host, int(port)), timeout=TCP_CONNECT_TIMEOUT_S).close()
+    except ConnectionRefusedError:
+        why = "connection refused (is the vehicle or SITL listening on that port?)"
+    except (socket.timeout, TimeoutError):
+        why = f"no answer within {TCP_CONNECT_TIMEOUT_S:.0f} s (an unroutable or firewalled address?)"
+    except OSError as exc:
+        why = f"{exc.strerror or exc}".lower() if exc.strerror else str(exc)
+    else:
+        return
+    raise MavlinkConnectError(f"cannot connect to {address}: {why}")
+
+
+def open_connection(address: str, system: int, component: int):
+    """``mavutil.mavlink_connection`` for ``address`` (udpin:/udpout:/tcp:/serial), framed per datagram when UDP.
+
+    A ``tcp:`` address is connected to first, once and with a timeout (:func:`_check_tcp_reachable`);
+    pymavlink then connects once more without its own retries (which sleep and print to standard output).
+    """
+    check_address(address)
+    tcp = address.startswith("tcp:")
+    if tcp:
+        _check_tcp_reachable(address)
+    try:
+        conn = mavutil.mavlink_connection(address, source_system=system, source_component=component,
+                                          **({"retries": 1} if tcp else {}))
     except (OSError, ValueError, OverflowError) as e:
         raise MavlinkConnectError(f"cannot open MAVLink connection {address!r}: {e}") from e
     if isinstance(conn, mavutil.mavudp):

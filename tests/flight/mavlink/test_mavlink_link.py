@@ -318,3 +318,39 @@ def test_guided_setpoints_fly_the_vehicle_and_telemetry_reports_it():
     assert np.linalg.norm(reached - goal) < 0.005, reached
     assert heard is not None and np.linalg.norm(ned_to_enu(heard) - goal) < 0.005, heard
     assert lk.vehicle.flown >= np.linalg.norm(goal - start) - 1e-3 and lk.vehicle.status == "IDLE"
+
+
+def _closed_tcp_port() -> int:
+    import socket
+
+    with socket.socket() as s:  # bound, never listening: a connect is refused
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_a_refused_tcp_connection_says_so_at_once_and_quietly(capfd):
+    """Regression (issue 22, item 15): a TCP vehicle that is not there came out as 'no HEARTBEAT' (after
+    pymavlink's own retries, printed to standard output)."""
+    from leafnbv.flight.mavlink.link import MavlinkConnectError, open_connection
+
+    port = _closed_tcp_port()
+    t = time.perf_counter()
+    with pytest.raises(MavlinkConnectError, match=rf"cannot connect to tcp:127.0.0.1:{port}: connection refused"):
+        open_connection(f"tcp:127.0.0.1:{port}", 255, 190)
+    assert time.perf_counter() - t < 1.0  # one attempt, no retry sleeps
+    assert "sleeping" not in capfd.readouterr().out
+
+
+def test_a_tcp_address_that_never_answers_fails_naming_the_connect_timeout(monkeypatch):
+    """An unroutable address: the connect is bounded and named (simulated here; no traffic leaves loopback)."""
+    import socket
+
+    import leafnbv.flight.mavlink.link as link
+
+    def never(address, timeout=None):
+        assert timeout == link.TCP_CONNECT_TIMEOUT_S
+        raise socket.timeout("timed out")
+
+    monkeypatch.setattr(link.socket, "create_connection", never)
+    with pytest.raises(link.MavlinkConnectError, match=r"cannot connect to tcp:127.0.0.1:5760: no answer within 5 s"):
+        link.open_connection("tcp:127.0.0.1:5760", 255, 190)
