@@ -63,7 +63,7 @@ def summary(rec, partial: bool) -> dict:
         "transits_charged": rec.charge_transits,
         "planned_total_m": rec.planned_total,
         "planned_tour_m": rec.planned_total - sum(x.planned_m for x in (rec.takeoff, rec.landing) if x),
-        "chord_total_m": float(sum(r.chord_m for r in steps)),
+        "chord_total_m": chord_flown(rec),
         "chord_tour_m": _chord_tour(rec, [r.view for r in steps]),
         "unsafe_views": list(rec.unsafe_views), "s1": int(rec.cands.start), "s1_note": rec.s1_note,
         "budget_used_pct": 100.0 * rec.charged / rec.budget,
@@ -75,6 +75,20 @@ def summary(rec, partial: bool) -> dict:
         "planner_model": rec.planner_model,
         "timings_s": asdict(rec.timings),
     })
+
+
+def chord_flown(rec) -> float:
+    """Metres: the straight lines of the tour legs flown, to each captured view and, once it was flown, back
+    to s1 (the landing comes after it): the chord counterpart of ``flown_tour_m``, equal to ``chord_tour_m``
+    once the mission came back.  Take-off and landing, from and to the pad (no view), have no chord here.
+
+    It was the legs to the views alone, without the return, so a finished mission's "total" (2.30 m) came
+    out shorter than its tour (2.46 m)."""
+    views = [r.view for r in rec.steps]
+    legs = float(sum(r.chord_m for r in rec.steps))
+    if rec.landing is None or len(views) < 2:
+        return legs
+    return legs + float(np.linalg.norm(rec.cands.positions[views[-1]] - rec.cands.positions[views[0]]))
 
 
 def _chord_tour(rec, views) -> float:
