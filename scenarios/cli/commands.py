@@ -141,6 +141,7 @@ def fly_route(a) -> dict:
 
 
 def run(a) -> dict:
+    from leafnbv.scenarios.mission.outputs import written_outputs
     from leafnbv.scenarios.mission.run import run_scenario
 
     out = Path(a.out or f"runs/{Path(a.scenario).stem}")
@@ -151,8 +152,7 @@ def run(a) -> dict:
         return s
     say(a, f"{s['status']}: {s['n_views']} views, flown {s['flown_tour_m']:.3f} m of {s['budget_m']:.3f} m "
            f"({s['budget_used_pct']:.1f} %), F1 {100 * (s['f1'] or 0):.2f} %",
-        f"outputs in {out}/ (summary.json, steps.csv, reconstruction.ply, meshes/, mission.png"
-        + (", mission.rrd)" if (out / "mission.rrd").exists() else ")"))
+        f"outputs in {out}/ ({', '.join(written_outputs(out))})")
     if (out / "mission.rrd").exists():
         say(a, f"Rerun recording: {out}/mission.rrd  (open it with: rerun {out}/mission.rrd)")
     return {k: s[k] for k in ("status", "detail", "plant", "n_views", "views", "budget_m", "chord_total_m",

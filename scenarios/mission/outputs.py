@@ -103,6 +103,15 @@ OUTPUT_FILES = ("summary.json", "steps.csv", "reconstruction.ply", "mission.png"
 """What a mission writes into its folder (and ``meshes/leaf_*.obj``)."""
 
 
+def written_outputs(out: Path) -> list[str]:
+    """The outputs ``out`` holds, in :data:`OUTPUT_FILES` order (``meshes/`` after the reconstruction, when it
+    holds a leaf mesh): what a run may say it wrote."""
+    names = [n for n in OUTPUT_FILES if (out / n).is_file()]
+    if any((out / "meshes").glob("leaf_*.obj")):
+        names.insert(names.index("reconstruction.ply") + 1 if "reconstruction.ply" in names else len(names), "meshes/")
+    return names
+
+
 def clear_outputs(out: Path) -> None:
     """Remove a previous mission's outputs and any temporary file a killed writer left, so the folder never
     mixes two runs; other files are left alone."""

@@ -169,7 +169,8 @@ def build(rec):
     leg_ax.legend(handles=handles, loc="center left", fontsize=7, frameon=False)
     budget = 100.0 * rec.charged / rec.budget
     f1 = rec.steps[-1].f1 if rec.steps and rec.steps[-1].f1 is not None else float("nan")
-    leg_ax.text(0.0, 1.0, f"{rec.plant_name}\n{rec.status}: {len(rec.steps)} views\nbudget used {budget:.1f} %\n"
+    name = rec.plant_name.replace("$", r"\$")  # a file name is text, never mathtext (an odd '$' fails the save)
+    leg_ax.text(0.0, 1.0, f"{name}\n{rec.status}: {len(rec.steps)} views\nbudget used {budget:.1f} %\n"
                 f"F1 {f1:.3f}", fontsize=7, va="top", ha="left", transform=leg_ax.transAxes)
     fig.subplots_adjust(left=0.1, right=0.99, top=0.96, bottom=0.07)
     top.set_label("plan")

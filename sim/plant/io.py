@@ -15,6 +15,7 @@ the reader scale by 1/1000; files we write are in metres and say so.
 from __future__ import annotations
 
 import io
+import json
 import math
 import os
 import stat
@@ -252,11 +253,17 @@ def write_ply(cloud: PlantCloud, path, binary: bool = True) -> Path:
         vert[k] = cloud.rgb[:, j]
     vert["class"] = cloud.class_ids
     vert["instance"] = cloud.instance_ids
-    comments = ["leafnbv plant cloud", "units metres", f"name {cloud.name}"]
+    comments = ["leafnbv plant cloud", "units metres", f"name {ascii_comment(cloud.name)}"]
     ply = PlyData([PlyElement.describe(vert, "vertex")], text=not binary, comments=comments)
     with atomic_path(path) as tmp:
         ply.write(str(tmp))
     return path
+
+
+def ascii_comment(text: str) -> str:
+    """``text`` as one line of printable ASCII (a PLY header allows nothing else): non-ASCII and control
+    characters as JSON escapes (``été`` -> ``\\u00e9t\\u00e9``), so a name never fails a write."""
+    return json.dumps(str(text), ensure_ascii=True)[1:-1]
 
 
 def _ply_field(props: dict, *names):

@@ -142,3 +142,21 @@ def test_a_truncated_mesh_cache_entry_is_one_warning_and_rebuilt(tmp_path, monke
     err = capsys.readouterr().err
     assert err.count("warning: damaged cache entry") == 1 and "BadZipFile" in err and "Traceback" not in err
     assert (tmp_path / "m1" / "meshes.csv").read_text() == (tmp_path / "m2" / "meshes.csv").read_text()
+
+
+def test_a_non_ascii_plant_name_flies_and_writes_every_output_and_says_only_what_it_wrote(tmp_path, capsys):
+    """Regression (issue 22, item 8): a non-ASCII plant file name flew the whole mission, then failed writing
+    reconstruction.ply (non-ASCII PLY comment), exit 1.  Also (item 15) 'run' listed files it did not write
+    (meshes/, with output.meshes = false), and chord_total_m came out below chord_tour_m."""
+    f = write_xyz(generate_plant("B", 2, 0).cloud.voxel_downsample(0.003), tmp_path / "fraise_été_$x$.xyz")
+    out = tmp_path / "out"
+    assert main(["run", str(DEMO), "--out", str(out), "--set", f"plant.file={json.dumps(str(f))}",
+                 *SMALL_MISSION]) == 0, capsys.readouterr().err
+    said = capsys.readouterr().out
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "COMPLETED" and s["plant"] == "fraise_été_$x$"
+    assert read_plant(out / "reconstruction.ply").name == "reconstruction"  # readable, named by its file
+    assert (out / "mission.png").stat().st_size > 0
+    assert f"outputs in {out}/ (summary.json, steps.csv, reconstruction.ply, mission.png)" in said
+    assert "meshes/" not in said and "mission.rrd" not in said and not (out / "meshes").exists()
+    assert s["chord_total_m"] == pytest.approx(s["chord_tour_m"]) and s["chord_tour_m"] > 0

@@ -1,5 +1,6 @@
 """LAST-Straw .xyz and PLY reading/writing, label bookkeeping and bad-file errors."""
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -254,3 +255,16 @@ def test_a_ply_with_class_but_no_instance_says_so(tmp_path):
     for labels in (True, False):
         with pytest.raises(PlantFileError, match=r"half.ply: PLY vertex has 'class' but no 'instance'"):
             read_ply(f, require_labels=labels)
+
+
+@pytest.mark.parametrize("name", ["fraise_été", "草莓", "two\nlines", "tab\there"])
+def test_any_cloud_name_is_written_to_a_ply_header(tmp_path, name):
+    """Regression (issue 22, item 8): a non-ASCII name failed the PLY write after a whole mission."""
+    from plyfile import PlyData
+
+    c = _cloud(10)
+    p = write_ply(PlantCloud(c.points, c.rgb, c.class_ids, c.instance_ids, name=name), tmp_path / "n.ply")
+    comments = PlyData.read(str(p)).comments
+    assert len(comments) == 3 and comments[2].startswith("name ") and comments[2].isascii()
+    assert json.loads(f'"{comments[2][5:]}"') == name  # the escape is reversible
+    np.testing.assert_array_equal(read_ply(p).points, c.points)
