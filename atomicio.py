@@ -16,6 +16,8 @@ import tempfile
 from pathlib import Path
 from typing import Iterator
 
+from leafnbv.errors import LeafnbvError
+
 
 def _umask() -> int:
     old = os.umask(0)
@@ -94,3 +96,32 @@ def write_csv_atomic(path: str | os.PathLike, rows: list[dict], fieldnames=None)
         w.writeheader()
         w.writerows(rows)
     write_text_atomic(path, buf.getvalue())
+
+
+class NotWritableError(LeafnbvError, OSError):
+    """An output path that cannot be written: said before any work is done."""
+
+
+def check_writable(path: str | os.PathLike, what: str = "output", folder: bool = False) -> None:
+    """Raise :class:`NotWritableError` unless a file can be created at ``path`` (``folder``: inside it).
+
+    Nothing is left behind: missing folders are not made; a file is created and removed in the nearest
+    folder that exists.  Permission bits are not asked (root ignores them, a read-only mount does not):
+    the test is a real write.  ``what`` names the option in the message (``--rrd``, ``--out``).
+    """
+    p = Path(path)
+    if folder and p.exists() and not p.is_dir():
+        raise NotWritableError(f"{what} {p}: is a file, not a folder")
+    if not folder and p.is_dir():
+        raise NotWritableError(f"{what} {p}: is a folder; give a file name")
+    base = p if folder else p.parent
+    while not base.exists() and base != base.parent:
+        base = base.parent
+    if not base.is_dir():
+        raise NotWritableError(f"{what} {p}: {base} is a file, not a folder")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".leafnbv-write-check.", suffix=PART, dir=base)
+    except OSError as exc:
+        raise NotWritableError(f"{what} {p}: cannot write into {base} ({exc.strerror or exc})") from None
+    os.close(fd)
+    os.unlink(probe)

@@ -20,6 +20,16 @@ def say(a, *lines) -> None:
             print(line)
 
 
+def writable(*outputs) -> None:
+    """Before the work: every ``(path, option, is_folder)`` output can be written (None: not asked for), else one
+    clear error naming the option and the path, instead of a failure after minutes of work."""
+    from leafnbv.atomicio import check_writable
+
+    for path, what, folder in outputs:
+        if path is not None:
+            check_writable(path, what, folder)
+
+
 def plant_generate(a) -> dict:
     from dataclasses import replace
 
@@ -33,6 +43,7 @@ def plant_generate(a) -> dict:
         art = replace(art, background_points=a.background)
     if a.scramble_ids:
         art = replace(art, scramble_ids=True)
+    writable((a.output, "-o", a.stages is not None))
     if a.stages is not None:
         from leafnbv.scenarios.cli.plant_jobs import generate_stages, parse_stages
 
@@ -54,6 +65,7 @@ def plant_mesh(a) -> dict:
 
     params = MeshParams.paper() if a.paper else MeshParams(depth=a.depth)
     out = Path(a.out) if a.out else Path(a.file).with_suffix("").with_name(Path(a.file).stem + "_meshes")
+    writable((out, "-o", True))
     s = mesh(Path(a.file), out, params, progress=not a.json)
     say(a, f"meshed {s['meshed'] + s['fallback']} of {s['leaves']} leaves into {out}/ (meshes.csv, meshes.json, "
            f"leaf_*.obj)" + (f"; {s['unmeshable']} could not be meshed" if s["unmeshable"] else ""))
@@ -93,6 +105,7 @@ def validate(a) -> dict:
     from leafnbv.sim.plant.io import read_plant
 
     out = Path(a.out or f"runs/validate/{Path(a.plant).stem}")
+    writable((out, "--out", True), (a.rrd, "--rrd", False))
     s = validate_plant(read_plant(a.plant), out, hpr_radius=a.radius, tolerance=a.tolerance,
                        rrd=Path(a.rrd) if a.rrd else None, planner_effect=not a.no_planner, progress=not a.json)
     if not a.json:
@@ -112,6 +125,7 @@ def validate(a) -> dict:
 def visibility_sweep(a) -> dict:
     from leafnbv.scenarios.validate.sweep import run_sweep, write_sweep_report
 
+    writable((a.out, "--out", True))
     rows = run_sweep(Path(a.out), tuple(a.cultivars), tuple(a.stages), a.seed, progress=not a.json)
     return {"plants": len(rows), **write_sweep_report(rows, Path(a.out))}
 
@@ -125,6 +139,7 @@ def fly_route(a) -> dict:
         views = [int(x) for x in a.views.split(",") if x.strip()]
     except ValueError:
         raise LeafnbvError(f"--views must be comma-separated view indices, got {a.views!r}") from None
+    writable((a.rrd, "--rrd", False))
     kind, scenario = load_scenario(a.scenario, a.set or [])
     if kind != "mission":
         raise LeafnbvError(f"{a.scenario}: fly-route takes its candidates and vehicle from a mission scenario, "
@@ -145,6 +160,7 @@ def run(a) -> dict:
     from leafnbv.scenarios.mission.run import run_scenario
 
     out = Path(a.out or f"runs/{Path(a.scenario).stem}")
+    writable((out, "--out", True))
     s = run_scenario(a.scenario, a.set or [], out, rrd=a.rrd, spawn=a.spawn, progress=not a.json)
     if "n_views" not in s:  # a grid
         say(a, f"{s['done']} of {s['runs']} runs done in {s['out']}; tables in {s['out']}/")
@@ -173,6 +189,7 @@ def sweep(a) -> dict:
         return sweep_status(a.target[1], a.out, a.set or [])
     if len(a.target) != 1 or a.target[0] == "status":
         raise LeafnbvError("use: leafnbv sweep SPEC [options]  or  leafnbv sweep status SPEC")
+    writable((a.out, "--out", True))
     r = run_sweep(a.target[0], a.out, a.executor, a.workers, a.scheduler, a.retry_failed, a.set or [],
                   progress=not a.json)
     if r["pending"] or r["failed"]:
@@ -184,12 +201,14 @@ def sweep(a) -> dict:
 def report(a) -> dict:
     from leafnbv.scenarios.sweep.driver import sweep_report
 
+    writable((a.to, "--to", True))
     return sweep_report(a.spec, a.out, a.set or [], to=Path(a.to) if a.to else None)
 
 
 def mavlink_export(a) -> dict:
     from leafnbv.scenarios.mavlink.scan import export
 
+    writable((a.output, "-o", False))
     return export(a.scenario, Path(a.output), a.frame, overrides=a.set or [])
 
 
@@ -198,6 +217,7 @@ def mavlink_dry_run(a) -> dict:
     from leafnbv.scenarios.mavlink.dry_run import dry_run
 
     out = Path(a.out or f"runs/dry_run_{Path(a.scenario).stem}")
+    writable((out, "--out", True))
     s = dry_run(a.scenario, out, a.connect, Faults(loss=a.loss, duplicate=a.duplicate, reorder=a.reorder),
                 overrides=a.set or [], flavour=a.flavour)
     say(a, f"dry-run: {s['items_reached']}/{s['mission_items']} items reached, "
@@ -215,6 +235,7 @@ def mavlink_serve(a) -> dict:
     if a.duration is not None and a.duration <= 0:
         raise ConfigError(f"--duration {a.duration:g}: must be > 0 seconds")
     out = Path(a.out or f"runs/serve_{Path(a.scenario).stem}")
+    writable((out, "--out", True))
     s = serve(a.scenario, a.connect, out, a.speed, a.flavour, overrides=a.set or [], duration=a.duration)
     say(a, f"stopped ({s['stopped_by']}): {s['vehicle_status']}, {s['items_reached']} items reached, "
            f"{s['captures']} captures, flown {s['flown_m']:.3f} m; tlog {s['tlog']}")
@@ -224,6 +245,7 @@ def mavlink_serve(a) -> dict:
 def demo(a) -> dict:
     from leafnbv.scenarios.cli.plant_jobs import demo as plant_demo
 
+    writable((a.out, "--out", True))
     s = plant_demo(Path(a.out))
     say(a, f"outputs in {a.out}/ (summary.json, meshes/, validation/)",
         f"Rerun recording: {a.out}/validation.rrd  (open it with: rerun {a.out}/validation.rrd)")

@@ -160,3 +160,29 @@ def test_a_non_ascii_plant_name_flies_and_writes_every_output_and_says_only_what
     assert f"outputs in {out}/ (summary.json, steps.csv, reconstruction.ply, mission.png)" in said
     assert "meshes/" not in said and "mission.rrd" not in said and not (out / "meshes").exists()
     assert s["chord_total_m"] == pytest.approx(s["chord_tour_m"]) and s["chord_tour_m"] > 0
+
+
+def test_outputs_that_cannot_be_written_are_one_line_before_any_work(tmp_path, capsys):
+    """Regression (issue 22, item 9): --rrd into a read-only folder was a RuntimeError from rerun after the
+    work, exit 1.  A read-only mount stops root too (permission bits do not), as does a parent that is a file."""
+    plant = write_xyz(generate_plant("B", 1, 0).cloud.voxel_downsample(0.006), tmp_path / "p.xyz")
+    (tmp_path / "ro").mkdir()
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    cases = [(["validate-visibility", str(plant), "--no-planner", "--out", str(tmp_path / "v"), "--rrd", "RO/v.rrd"],
+              "--rrd"),
+             (["fly-route", str(plant), "--views", "0,1", "--rrd", "RO/sub/f.rrd"], "--rrd"),
+             (["run", str(DEMO), "--out", "RO/m"], "--out"),
+             (["plant", "mesh", str(plant), "-o", "RO/meshes"], "-o"),
+             (["plant", "generate", "-o", "RO/p.xyz"], "-o"),
+             (["mavlink", "export", "demo", "-o", "RO/m.waypoints"], "-o")]
+    with read_only(tmp_path / "ro") as ro:
+        for argv, option in cases:
+            for parent, why in ((ro, "Read-only file system"), (blocker, "is a file, not a folder")):
+                argv_here = [x.replace("RO", str(parent)) for x in argv]
+                assert main(argv_here) == 2, argv_here
+                err = capsys.readouterr().err
+                assert err.startswith(f"error: {option} {parent}/") and err.count("\n") == 1, err
+                assert why in err and "Traceback" not in err
+    assert not (tmp_path / "v").exists()  # validate-visibility did not start its work
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file", "p.xyz", "ro"]
