@@ -103,7 +103,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE", help="override a scenario value")
     r.add_argument("--out", default=None, help="output folder (default runs/SCENARIO)")
     r.add_argument("--rrd", action=argparse.BooleanOptionalAction, default=None, help="write mission.rrd (default: the scenario's)")
-    r.add_argument("--spawn", action="store_true", help="open the Rerun viewer instead of writing a file")
+    r.add_argument("--spawn", action="store_true", help="write mission.rrd and open it in the Rerun viewer "
+                   "(needs a display; without one, a warning and the file)")
     r.set_defaults(func=commands.run)
 
     cmp_ = sub.add_parser("compare", help="side-by-side table of run folders")

@@ -89,8 +89,12 @@ def _fly_into(s: MissionScenario, out: Path, rrd, spawn, progress, on_start) -> 
         from leafnbv.scenarios.viz.mission_rrd import log_mission
 
         with rec.timings.part("logging"):
-            log_mission(rec, None if spawn else out / "mission.rrd", spawn=spawn)
+            log_mission(rec, out / "mission.rrd")  # also with spawn: the file is kept, the viewer opens it
         result = write_summary(rec, out)
+        if spawn:
+            from leafnbv.scenarios.viz.rerun import open_in_viewer
+
+            open_in_viewer(out / "mission.rrd")
     return result
 
 

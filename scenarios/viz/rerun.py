@@ -19,9 +19,15 @@ about RGB 13-20).  Reading a recording back: :mod:`~leafnbv.scenarios.viz.readba
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
+
+from leafnbv.errors import LeafnbvWarning
 
 LEAF_PALETTE = np.array([
     [31, 119, 180], [255, 127, 14], [44, 160, 44], [214, 39, 40], [148, 103, 189], [140, 86, 75],
@@ -63,6 +69,34 @@ def open_recording(app: str, path: Path | None = None, spawn: bool = False, blue
     else:
         raise ValueError("give an .rrd path or spawn=True")
     return rec
+
+
+def display_missing() -> str | None:
+    """Why no viewer window can open here (Linux or BSD without ``DISPLAY`` or ``WAYLAND_DISPLAY``), or None."""
+    if sys.platform.startswith(("linux", "freebsd", "openbsd")) and not (
+            os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        return "no display (neither DISPLAY nor WAYLAND_DISPLAY is set)"
+    return None
+
+
+def open_in_viewer(path: Path) -> bool:
+    """Open the recording file ``path`` in the Rerun viewer, started in the background and never waited for.
+
+    Where no window can open (:func:`display_missing`) or the viewer does not start, a
+    :class:`~leafnbv.errors.LeafnbvWarning` says so and where the recording is; False then.  The file is
+    written before and kept either way (streaming to a spawned viewer lost it when none came, after a wait).
+    """
+    why = display_missing()
+    if why is None:
+        try:
+            subprocess.Popen([sys.executable, "-m", "rerun", str(path)], stdin=subprocess.DEVNULL,
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+            return True
+        except OSError as exc:
+            why = f"the viewer did not start ({exc.strerror or exc})"
+    warnings.warn(LeafnbvWarning(f"--spawn: {why}, so the Rerun viewer was not opened; the recording is kept in "
+                                 f"{path} (open it with: rerun {path})"), stacklevel=2)
+    return False
 
 
 def leaf_class_ids(leaf_index: np.ndarray) -> np.ndarray:

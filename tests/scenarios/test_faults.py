@@ -186,3 +186,17 @@ def test_outputs_that_cannot_be_written_are_one_line_before_any_work(tmp_path, c
                 assert why in err and "Traceback" not in err
     assert not (tmp_path / "v").exists()  # validate-visibility did not start its work
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file", "p.xyz", "ro"]
+
+
+def test_spawn_without_a_display_says_so_and_keeps_the_recording(tmp_path, capsys, monkeypatch):
+    """Regression (issue 22, item 14): --spawn without a display exited 0 without a word, dropped the
+    recording and waited 17 s for a viewer that never came."""
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    out = tmp_path / "out"
+    assert main(["run", str(DEMO), "--out", str(out), "--spawn", *SMALL_MISSION]) == 0
+    std = capsys.readouterr()
+    warning = [line for line in std.err.splitlines() if line.startswith("warning:")]
+    assert len(warning) == 1 and "--spawn: no display" in warning[0] and "viewer was not opened" in warning[0]
+    assert (out / "mission.rrd").stat().st_size > 0 and f"{out}/mission.rrd" in warning[0]
+    assert "mission.rrd)" in std.out  # listed among the outputs
