@@ -177,7 +177,7 @@ def _check_tcp_reachable(address: str) -> None:
     except (socket.timeout, TimeoutError):
         why = f"no answer within {TCP_CONNECT_TIMEOUT_S:.0f} s (an unroutable or firewalled address?)"
     except OSError as exc:
-        why = f"{exc.strerror or exc}".lower() if exc.strerror else str(exc)
+        why = exc.strerror.lower() if exc.strerror else str(exc)
     else:
         return
     raise MavlinkConnectError(f"cannot connect to {address}: {why}")

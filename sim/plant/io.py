@@ -49,9 +49,10 @@ class PlantFileError(LeafnbvError, ValueError):
         super().__init__(f"{where}: {message}")
 
 
-MAX_FILE_BYTES = 4 * 2**30
-"""Bytes: the most a plant file may hold; a LAST-Straw scan of 1.2 M points is ~60 MB, so 4 GiB (~80 M points)
-is far beyond any plant, and a device or a runaway file is refused before it fills memory."""
+MAX_FILE_BYTES = 2**30
+"""Bytes: the most a plant file may hold.  A LAST-Straw scan of 1.2 M points is ~60 MB, so 1 GiB (~20 M points)
+is far beyond any plant scan yet still fits in memory with its parsed copy; a runaway file is refused before
+it fills memory."""
 _NOT_REGULAR = ((stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
                 (stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISSOCK, "a socket"))
 
