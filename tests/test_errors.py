@@ -4,6 +4,7 @@ import pickle
 
 import pytest
 
+from leafnbv.atomicio import NotWritableError
 from leafnbv.errors import LeafnbvError
 from leafnbv.flight.mavlink.link import MavlinkConnectError, MavlinkRejected, MavlinkTimeout
 from leafnbv.flight.mavlink.mission import MissionFileError
@@ -24,6 +25,7 @@ from leafnbv.sim.plant.io import PlantFileError
     RoutingError("no route"), TrajectoryError("Ruckig rejected"), MavlinkTimeout("no answer"),
     MavlinkRejected("refused"), MavlinkConnectError("bad address"), MissionFileError("m.waypoints: bad"),
     StoreError("locked"), ExecutorError("no dask"), MetricsInputError("empty"),
+    NotWritableError("--rrd ro/v.rrd: cannot write into ro (Read-only file system)"),
 ], ids=lambda e: type(e).__name__)
 def test_every_error_is_a_leafnbv_error_and_pickles(exc):
     """Regression: PlantFileError raised in a pool worker came back as BrokenProcessPool (it did not unpickle)."""

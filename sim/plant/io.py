@@ -54,7 +54,7 @@ MAX_FILE_BYTES = 2**30
 is far beyond any plant scan yet still fits in memory with its parsed copy; a runaway file is refused before
 it fills memory."""
 _NOT_REGULAR = ((stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
-                (stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISSOCK, "a socket"))
+                (stat.S_ISFIFO, "a FIFO"), (stat.S_ISSOCK, "a socket"))
 
 
 def _read_bytes(path: Path, probe: bool = False) -> bytes:
