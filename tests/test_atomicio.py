@@ -24,3 +24,18 @@ def test_a_failed_rename_names_the_target_alone(tmp_path):
         write_text_atomic(tmp_path / "out.txt", "x")
     assert err.value.filename == str(tmp_path / "out.txt") and err.value.filename2 is None
     assert [p.name for p in tmp_path.iterdir()] == ["out.txt"]
+
+
+def test_check_writable_tries_a_real_write_and_leaves_nothing(tmp_path):
+    from leafnbv.atomicio import NotWritableError, check_writable
+
+    check_writable(tmp_path / "new" / "deeper" / "v.rrd", "--rrd")  # the nearest folder that exists is tried
+    check_writable(tmp_path / "out", "--out", folder=True)
+    assert list(tmp_path.iterdir()) == []  # no folder made, no probe left
+    (tmp_path / "f").write_text("")
+    with pytest.raises(NotWritableError, match=r"^--out .*/f: is a file, not a folder$"):
+        check_writable(tmp_path / "f", "--out", folder=True)
+    with pytest.raises(NotWritableError, match=r"^--rrd .*/f/v.rrd: .*/f is a file, not a folder$"):
+        check_writable(tmp_path / "f" / "v.rrd", "--rrd")
+    with pytest.raises(NotWritableError, match=r"^-o .*: is a folder; give a file name$"):
+        check_writable(tmp_path, "-o")
