@@ -130,3 +130,76 @@ def test_status_and_report_read_a_store_in_a_read_only_folder(tmp_path, sweep_fi
         assert main(["report", str(spec), "--out", str(out)]) == 2  # its own report folder cannot be written
         err = capsys.readouterr().err
         assert err.startswith("error: ") and "report" in err and "Read-only file system" in err
+
+
+def test_a_truncated_mesh_cache_entry_is_one_warning_and_rebuilt(tmp_path, monkeypatch, capsys):
+    """Regression (issue 22, item 10): a truncated cache entry gave BadZipFile on every rerun."""
+    monkeypatch.setenv("LEAFNBV_CACHE", str(tmp_path / "cache"))
+    f = write_xyz(generate_plant("B", 1, 0).cloud.voxel_downsample(0.006), tmp_path / "p.xyz")
+    assert main(["--json", "plant", "mesh", str(f), "-o", str(tmp_path / "m1")]) == 0
+    entries = sorted((tmp_path / "cache" / "meshes").glob("*.npz"))
+    entries[0].write_bytes(entries[0].read_bytes()[:100])
+    capsys.readouterr()
+    for _ in range(2):  # rebuilt once, then a plain hit
+        assert main(["--json", "plant", "mesh", str(f), "-o", str(tmp_path / "m2")]) == 0
+    err = capsys.readouterr().err
+    assert err.count("warning: damaged cache entry") == 1 and "BadZipFile" in err and "Traceback" not in err
+    assert (tmp_path / "m1" / "meshes.csv").read_text() == (tmp_path / "m2" / "meshes.csv").read_text()
+
+
+def test_a_non_ascii_plant_name_flies_and_writes_every_output_and_says_only_what_it_wrote(tmp_path, capsys):
+    """Regression (issue 22, item 8): a non-ASCII plant file name flew the whole mission, then failed writing
+    reconstruction.ply (non-ASCII PLY comment), exit 1.  Also (item 15) 'run' listed files it did not write
+    (meshes/, with output.meshes = false), and chord_total_m came out below chord_tour_m."""
+    f = write_xyz(generate_plant("B", 2, 0).cloud.voxel_downsample(0.003), tmp_path / "fraise_été_$x$.xyz")
+    out = tmp_path / "out"
+    assert main(["run", str(DEMO), "--out", str(out), "--set", f"plant.file={json.dumps(str(f))}",
+                 *SMALL_MISSION]) == 0, capsys.readouterr().err
+    said = capsys.readouterr().out
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "COMPLETED" and s["plant"] == "fraise_été_$x$"
+    assert read_plant(out / "reconstruction.ply").name == "reconstruction"  # readable, named by its file
+    assert (out / "mission.png").stat().st_size > 0
+    assert f"outputs in {out}/ (summary.json, steps.csv, reconstruction.ply, mission.png)" in said
+    assert "meshes/" not in said and "mission.rrd" not in said and not (out / "meshes").exists()
+    assert s["chord_total_m"] == pytest.approx(s["chord_tour_m"]) and s["chord_tour_m"] > 0
+
+
+def test_outputs_that_cannot_be_written_are_one_line_before_any_work(tmp_path, capsys):
+    """Regression (issue 22, item 9): --rrd into a read-only folder was a RuntimeError from rerun after the
+    work, exit 1.  A read-only mount stops root too (permission bits do not), as does a parent that is a file."""
+    plant = write_xyz(generate_plant("B", 1, 0).cloud.voxel_downsample(0.006), tmp_path / "p.xyz")
+    (tmp_path / "ro").mkdir()
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    cases = [(["validate-visibility", str(plant), "--no-planner", "--out", str(tmp_path / "v"), "--rrd", "RO/v.rrd"],
+              "--rrd"),
+             (["fly-route", str(plant), "--views", "0,1", "--rrd", "RO/sub/f.rrd"], "--rrd"),
+             (["run", str(DEMO), "--out", "RO/m"], "--out"),
+             (["plant", "mesh", str(plant), "-o", "RO/meshes"], "-o"),
+             (["plant", "generate", "-o", "RO/p.xyz"], "-o"),
+             (["mavlink", "export", "demo", "-o", "RO/m.waypoints"], "-o")]
+    with read_only(tmp_path / "ro") as ro:
+        for argv, option in cases:
+            for parent, why in ((ro, "Read-only file system"), (blocker, "is a file, not a folder")):
+                argv_here = [x.replace("RO", str(parent)) for x in argv]
+                assert main(argv_here) == 2, argv_here
+                err = capsys.readouterr().err
+                assert err.startswith(f"error: {option} {parent}/") and err.count("\n") == 1, err
+                assert why in err and "Traceback" not in err
+    assert not (tmp_path / "v").exists()  # validate-visibility did not start its work
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file", "p.xyz", "ro"]
+
+
+def test_spawn_without_a_display_says_so_and_keeps_the_recording(tmp_path, capsys, monkeypatch):
+    """Regression (issue 22, item 14): --spawn without a display exited 0 without a word, dropped the
+    recording and waited 17 s for a viewer that never came."""
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    out = tmp_path / "out"
+    assert main(["run", str(DEMO), "--out", str(out), "--spawn", *SMALL_MISSION]) == 0
+    std = capsys.readouterr()
+    warning = [line for line in std.err.splitlines() if line.startswith("warning:")]
+    assert len(warning) == 1 and "--spawn: no display" in warning[0] and "viewer was not opened" in warning[0]
+    assert (out / "mission.rrd").stat().st_size > 0 and f"{out}/mission.rrd" in warning[0]
+    assert "mission.rrd)" in std.out  # listed among the outputs
