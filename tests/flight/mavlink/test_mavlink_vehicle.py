@@ -187,10 +187,11 @@ def test_takeoff_brake_land_and_rtl_as_commands(rig):
     r.wait(lambda: r.position()[0] > 0.15, what="moving")
     r.link.set_mode("BRAKE")  # mid-leg: the leg stops, the vehicle brakes and holds
     r.wait(lambda: not r.v.pilot.need_brake and r.v.pilot.phase is None, what="braked")
-    time.sleep(0.2)
+    t_braked = r.v.t  # from here on the vehicle's own clock: a loaded machine slows it, never skips it
+    r.wait(lambda: r.v.t >= t_braked + 0.2, what="0.2 s of vehicle time")
     stopped = r.position()
     assert 0.15 < stopped[0] < 0.5  # stopped short of the reposition target (0.6 m)
-    time.sleep(0.3)
+    r.wait(lambda: r.v.t >= t_braked + 0.5, what="0.5 s of vehicle time")
     assert np.linalg.norm(r.position() - stopped) < 0.005  # and holds there
     r.link.command(mav.MAV_CMD_NAV_RETURN_TO_LAUNCH)
     r.wait(lambda: r.v.landed and not r.v.armed, what="RTL landed")
