@@ -10,6 +10,11 @@ and stops with a status: ``OK``, ``COLLISION`` (and what was hit),
 through) hands its left-over fraction of a step to the next leg, so a chain
 of legs is flown as one continuous reference.  The flown length is the
 integral of the body's speed.
+
+A collision is a contact point at zero distance or less (touching or
+penetrating): pybullet also lists *speculative* points, pairs whose shapes
+are still a few millimetres apart (its contact-breaking threshold), which
+carry no force; a body resting 5 mm above the pad is not a collision.
 """
 
 from __future__ import annotations
@@ -39,6 +44,15 @@ class FlightStatus(str, Enum):
 
 OK, COLLISION, DIVERGED, TIMEOUT = FlightStatus.OK, FlightStatus.COLLISION, FlightStatus.DIVERGED, FlightStatus.TIMEOUT
 TRACKING_ERROR = FlightStatus.TRACKING_ERROR
+
+CONTACT_DISTANCE = 0.0
+"""Metres: a contact point at this distance or closer (negative: penetration) is a collision."""
+
+
+def touching(contacts) -> list:
+    """The points of ``pybullet.getContactPoints`` that touch (``contactDistance``, index 8, at most
+    :data:`CONTACT_DISTANCE`); the rest are speculative points of shapes still apart."""
+    return [cp for cp in contacts if cp[8] <= CONTACT_DISTANCE]
 
 
 @dataclass(frozen=True)
@@ -172,7 +186,7 @@ def fly(world, vehicle, legs: list[Leg], controller: Controller, params: FlyPara
             flown += speed * dt
             t += dt
             t_leg += dt
-            contacts = pb.getContactPoints(bodyA=vehicle.uid, physicsClientId=c)
+            contacts = touching(pb.getContactPoints(bodyA=vehicle.uid, physicsClientId=c))
             if contacts:
                 status, hit = COLLISION, _describe_hit(world, contacts[0][2])
                 break

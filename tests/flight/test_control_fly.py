@@ -159,6 +159,23 @@ def test_tracking_error_above_the_threshold_is_its_own_status():
     assert {s.value for s in FlightStatus} - {"OK"} <= {s.value for s in MissionStatus}
 
 
+def test_holding_a_few_millimetres_above_the_ground_is_no_collision():
+    """Regression (issue 22, 1): pybullet lists speculative contact points (shapes still ~6 mm apart, no force);
+    fly() took them for a touch and a landing at touchdown height ended COLLISION: ground."""
+    from leafnbv.scenarios.mission.geometry import touchdown_height
+
+    hb = PRESETS["hummingbird"]
+    z = touchdown_height(hb)  # the lowest of the body's box and the camera's case 5 mm above the plane
+    with SimWorld() as w:
+        w.add_ground(0.0005)  # the plane's top at 0
+        q = QuadrotorBody(w, hb, [0, 0, z])
+        at = Waypoint(np.array([0, 0, z]))
+        log = fly(w, q, [plan_leg(at, Waypoint(np.array([0.002, 0, z])))], GeometricController(hb))
+        speculative = w.pb.getContactPoints(bodyA=q.uid, physicsClientId=w.client)
+    assert speculative and min(cp[8] for cp in speculative) > 0  # what pybullet lists: apart, yet listed
+    assert log.status == OK, log.hit
+
+
 def test_descending_into_the_ground_is_a_collision_and_a_dead_controller_diverges():
     with SimWorld() as w:
         w.add_ground(0.0)

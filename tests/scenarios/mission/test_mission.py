@@ -116,3 +116,15 @@ def test_bad_scenario_values_name_the_key(tmp_path, capsys):
 def test_a_preset_is_found_by_name():
     kind, s = load_scenario("demo")
     assert kind == "mission" and s.plant.file.endswith("plant_A2_20220620_a.xyz")
+
+
+@pytest.mark.parametrize("high", [["views.n_columns=1", "views.n_rows=1"], ["views.min_altitude=0.2"]],
+                         ids=["one-view", "high-rows"])
+def test_landing_from_a_high_first_view_touches_nothing(tmp_path, high):
+    """Regression (issue 22, 1): a landing from a high s1 ended ``COLLISION: landing: ground`` with the body
+    resting 6 mm above the pad: pybullet's speculative contact points (positive distance, no force) were taken
+    for a touch."""
+    ov = REDUCED["mission"] + ["output.rrd=false", "output.figure=false"]
+    s = run_scenario(DEMO, ov + high, tmp_path, progress=False)
+    assert s["status"] == "COMPLETED", s["detail"]
+    assert s["landing"]["status"] == "OK" and s["landing"]["flown_m"] > 0
