@@ -79,13 +79,14 @@ def offline(a) -> dict:
     return r
 
 
-def _raise_if_failed(r: dict, scenario) -> None:
-    """A grid whose runs failed ends in one clear line (the finished runs and tables are kept)."""
+def _raise_if_failed(r: dict, scenario, retry: str = "") -> None:
+    """A grid whose runs failed ends in one clear line (the finished runs and tables are kept); ``retry`` is a
+    hint appended to it."""
     if not r.get("failed"):
         return
     first = next(iter(r.get("failures", {}).values()), "")
     raise LeafnbvError(f"{r['failed']} of {r['runs']} runs failed, first: {first}; the others are done and kept "
-                       f"(list them: leafnbv sweep status {scenario} --out {r['out']})")
+                       f"(list them: leafnbv sweep status {scenario} --out {r['out']}){retry}")
 
 
 def validate(a) -> dict:
@@ -175,9 +176,9 @@ def sweep(a) -> dict:
         raise LeafnbvError("use: leafnbv sweep SPEC [options]  or  leafnbv sweep status SPEC")
     r = run_sweep(a.target[0], a.out, a.executor, a.workers, a.scheduler, a.retry_failed, a.set or [],
                   progress=not a.json)
-    if r["pending"] or r["failed"]:
-        print(f"{r['done']} of {r['runs']} runs done, {r['failed']} failed, {r['pending']} pending"
-              + (" (run again with --retry-failed to retry the failures)" if r["failed"] else ""), file=sys.stderr)
+    if r["pending"]:
+        print(f"{r['done']} of {r['runs']} runs done, {r['failed']} failed, {r['pending']} pending", file=sys.stderr)
+    _raise_if_failed(r, a.target[0], "; run again with --retry-failed to retry them")  # exit 2, as offline
     return r
 
 

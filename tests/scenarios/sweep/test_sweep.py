@@ -241,6 +241,29 @@ def test_failed_runs_are_recorded_and_retried_only_on_request(tmp_path, sweep_fi
     assert {x["attempts"] for x in ResultStore(tmp_path / "out").rows(status="failed")} == {2}
 
 
+def test_a_sweep_with_failed_runs_exits_2_saying_how_many_as_offline_does(tmp_path, sweep_file, capsys):
+    """Regression (issue 22, 6): ``leafnbv sweep`` exited 0 with half its runs failed (also with
+    --retry-failed) where ``leafnbv offline`` exits 2 on the same input."""
+    from leafnbv.scenarios.cli.main import main
+
+    plants = tmp_path / "plants"
+    plants.mkdir()
+    from leafnbv.sim.plant.generator import generate_plant
+    from leafnbv.sim.plant.io import write_plant
+
+    write_plant(generate_plant("B", 1, 0).cloud.voxel_downsample(0.004), plants / "good.xyz")
+    (plants / "broken.xyz").write_text("//X Y Z R G B class instance\n1 2 3 4 5 6 1 0\n1 2 oops 4 5 6 1 0\n")
+    spec, out = sweep_file(extra=f'"plants.plants_dir" = "{plants}"'), str(tmp_path / "out")
+    for retry in ([], ["--retry-failed"]):
+        assert main(["sweep", str(spec), "--out", out, "--workers", "1", *retry]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert err[-1].startswith("error: 4 of 8 runs failed, first: ") and "broken.xyz:3" in err[-1]
+        assert "--retry-failed" in err[-1] and f"leafnbv sweep status {spec} --out {out}" in err[-1]
+        assert len(ResultStore(out).rows(status="done")) == 4  # the good plant's runs are kept
+    assert main(["sweep", str(spec), "--out", out, "--workers", "1"]) == 2  # nothing ran: still 4 failed
+    assert "4 of 8 runs failed" in capsys.readouterr().err
+
+
 def test_report_rebuilds_tables_per_axis_value(tmp_path, sweep_file):
     spec = sweep_file(extra='[axes]\n"planner.window" = [1, 3]')
     with pytest.raises(StoreError, match="no sweep store here"):
