@@ -24,24 +24,26 @@ def load_cloud(plant: PlantSection) -> PlantCloud:
 def run_one(s: MissionScenario, out: Path, rrd: bool | None = None, spawn: bool = False, progress: bool = True) -> dict:
     """One mission into ``out``: partial outputs after every capture, then everything; returns the summary.
 
-    The folder is cleared of a previous mission's outputs first.  Whatever ends the mission, its
-    ``summary.json`` ends in a final status: ``INTERRUPTED`` (Ctrl-C, SIGTERM) or ``FAILED`` with the
-    error, keeping what was observed; the exception is then raised again.
+    One writer per folder (:mod:`~leafnbv.scenarios.mission.writer_lock`): a folder another run is writing
+    into is refused before anything is read or cleared.  The folder is cleared of a previous mission's
+    outputs first.  Whatever ends the mission, its ``summary.json`` ends in a final status: ``INTERRUPTED``
+    (Ctrl-C, SIGTERM) or ``FAILED`` with the error, keeping what was observed; the exception is then raised
+    again.
     """
     from leafnbv.scenarios.mission.outputs import clear_outputs
     from leafnbv.scenarios.mission.record import MissionStatus
+    from leafnbv.scenarios.mission.writer_lock import mission_folder
 
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    clear_outputs(out)
-    started: list = []
-    try:
-        return _fly_into(s, out, rrd, spawn, progress, started.append)
-    except BaseException as exc:
-        status = MissionStatus.INTERRUPTED if isinstance(exc, KeyboardInterrupt) else MissionStatus.FAILED
-        detail = "stopped by the user" if status == MissionStatus.INTERRUPTED else f"{type(exc).__name__}: {exc}"
-        _close_summary(s, out, started[0] if started else None, status, detail)
-        raise
+    with mission_folder(Path(out)) as out:
+        clear_outputs(out)
+        started: list = []
+        try:
+            return _fly_into(s, out, rrd, spawn, progress, started.append)
+        except BaseException as exc:
+            status = MissionStatus.INTERRUPTED if isinstance(exc, KeyboardInterrupt) else MissionStatus.FAILED
+            detail = "stopped by the user" if status == MissionStatus.INTERRUPTED else f"{type(exc).__name__}: {exc}"
+            _close_summary(s, out, started[0] if started else None, status, detail)
+            raise
 
 
 def _close_summary(s, out: Path, rec, status, detail: str) -> None:

@@ -5,6 +5,7 @@ import json
 import pytest
 
 from leafnbv import SCENARIOS_DIR
+from leafnbv.errors import LeafnbvError
 from leafnbv.scenarios.cli.main import main
 from leafnbv.scenarios.config import ConfigError, load_scenario
 from leafnbv.scenarios.mission.compare import compare
@@ -128,3 +129,34 @@ def test_landing_from_a_high_first_view_touches_nothing(tmp_path, high):
     s = run_scenario(DEMO, ov + high, tmp_path, progress=False)
     assert s["status"] == "COMPLETED", s["detail"]
     assert s["landing"]["status"] == "OK" and s["landing"]["flown_m"] > 0
+
+
+def test_a_second_run_into_a_folder_in_use_is_refused_before_any_work(tmp_path, capsys):
+    """Regression (issue 22, 3): two runs into one --out both exited 0, leaving one's summary.json beside the
+    other's mission.rrd.  The second is one error line naming the folder, exit 2, the folder untouched."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "summary.json").write_text('{"from": "the run in flight"}')
+    holder = subprocess.Popen(  # a run in flight: another process holding the folder's writer lock
+        [sys.executable, "-c", "import sys; from leafnbv.scenarios.mission.writer_lock import mission_folder\n"
+         f"with mission_folder({str(out)!r}):\n    print('held', flush=True); sys.stdin.read()"],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        assert main(["run", str(DEMO), "--out", str(out), "--no-rrd", "--set", "views.n_rows=3"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith(f"error: {out}: another run is writing into this folder")
+        assert f"(pid {holder.pid})" in err[0]
+        assert (out / "summary.json").read_text() == '{"from": "the run in flight"}'  # nothing cleared or written
+    finally:
+        holder.communicate("")
+    # the holder is gone: the kernel dropped its lock, and the folder is free again
+    from leafnbv.scenarios.mission.writer_lock import mission_folder
+
+    with mission_folder(out):
+        with pytest.raises(LeafnbvError, match="another run is writing"):  # also within one process
+            with mission_folder(out):
+                pass
