@@ -33,6 +33,7 @@ from leafnbv.planner.methods import make_policy
 from leafnbv.planner.views import budgets
 from leafnbv.scenarios.config.mission import MissionScenario
 from leafnbv.scenarios.evaluation.incremental import GrowingReconstruction
+from leafnbv.scenarios.mission.affordable import check_first_view
 from leafnbv.scenarios.mission.geometry import MissionGeometry, mission_geometry
 from leafnbv.scenarios.mission.planning import observation_ids, planner_cloud, start_planner, truth_reference
 from leafnbv.scenarios.mission.record import MissionRecord, MissionStatus, Step, Transit
@@ -172,6 +173,7 @@ def run_mission(s: MissionScenario, cloud: PlantCloud, on_step=None, progress: b
     rec = MissionRecord(s, cloud.name, model, cands, budgets(cands.radius)[s.planner.budget],
                         charge_transits=s.pad.charge)
     rec.planner_model = rec_info
+    check_first_view(s, geo, rec.budget)  # with take-off and landing charged, s1 itself may not be affordable
     rec.timings.geometry = time.perf_counter() - t0
     if on_start:
         on_start(rec)

@@ -62,7 +62,7 @@ def summary(rec, partial: bool) -> dict:
         "landing": asdict(rec.landing) if rec.landing else None,
         "transits_charged": rec.charge_transits,
         "planned_total_m": rec.planned_total,
-        "planned_tour_m": rec.planned_total - sum(x.planned_m for x in (rec.takeoff, rec.landing) if x),
+        "planned_tour_m": max(0.0, rec.planned_total - sum(x.planned_m for x in (rec.takeoff, rec.landing) if x)),
         "chord_total_m": float(sum(r.chord_m for r in steps)),
         "chord_tour_m": _chord_tour(rec, [r.view for r in steps]),
         "unsafe_views": list(rec.unsafe_views), "s1": int(rec.cands.start), "s1_note": rec.s1_note,

@@ -193,8 +193,9 @@ class MissionRecord:
 
     @property
     def flown_tour(self) -> float:
-        """Metres flown on the paper's closed tour, s1 back to s1."""
-        return self.flown_total - self.takeoff_flown - self.landing_flown
+        """Metres flown on the paper's closed tour, s1 back to s1 (never below 0: with no tour flown the
+        difference of the sums is 0 up to rounding, which could come out -2e-16 and print as -0.000)."""
+        return max(0.0, self.flown_total - self.takeoff_flown - self.landing_flown)
 
     @property
     def charged(self) -> float:

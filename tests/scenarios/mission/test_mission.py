@@ -160,3 +160,46 @@ def test_a_second_run_into_a_folder_in_use_is_refused_before_any_work(tmp_path, 
         with pytest.raises(LeafnbvError, match="another run is writing"):  # also within one process
             with mission_folder(out):
                 pass
+
+
+def test_a_mission_that_cannot_afford_its_first_view_does_not_fly(tmp_path, capsys):
+    """Regression (issue 22, 2): with take-off and landing charged ([pad] charge) and a pad 5 m out, B1 cannot
+    pay the take-off to s1 and the landing back; the mission flew anyway, used 461.5 % of the budget and
+    printed 'flown -0.000 m'.  Now: one error line, exit 2, nothing flown, the summary says why."""
+    out = tmp_path / "out"
+    ov = [x for o in REDUCED["mission"] + ["pad.charge=true", "pad.outside=5.0"] for x in ("--set", o)]
+    assert main(["run", str(DEMO), "--out", str(out), "--no-rrd", *ov]) == 2
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip() and "view/s]" not in ln]  # no progress bar
+    assert len(err) == 1 and err[0].startswith("error: budget B1 (") and "cannot pay the take-off" in err[0], err
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "FAILED" and "cannot pay the take-off" in s["detail"] and s["n_views"] == 0
+    assert s.get("takeoff") is None and not (out / "steps.csv").exists()  # it never left the pad
+
+
+def test_the_tour_flown_is_never_negative():
+    """Regression (issue 22, 2): with no tour flown, flown_total - take-off - landing came out -2e-16 in floating
+    point and the terminal printed 'flown -0.000 m'."""
+    from leafnbv.scenarios.mission.record import MissionRecord, Transit
+
+    a, c = 2.52342948498507, 1.55350050175778  # (0 + a + c) - a - c == -2.2e-16
+    rec = MissionRecord(None, "p", None, None, 1.0, charge_transits=True)
+    rec.flown_total = rec.planned_total = 0.0 + a + c
+    rec.takeoff, rec.landing = Transit("takeoff", a, a, 1.0, 0.0, "OK"), Transit("landing", c, c, 2.0, 0.0, "OK")
+    assert rec.flown_total - a - c < 0  # the arithmetic that printed -0.000
+    assert rec.flown_tour == 0.0 and f"{rec.flown_tour:.3f}" == "0.000"
+
+
+def test_a_charged_take_off_that_fits_the_budget_is_not_refused():
+    from leafnbv.planner.views import budgets
+    from leafnbv.scenarios.mission.affordable import BudgetError, check_first_view
+    from leafnbv.scenarios.mission.geometry import mission_geometry
+    from leafnbv.scenarios.mission.run import load_cloud
+
+    _, s = load_scenario(DEMO, REDUCED["mission"] + ["pad.charge=true"])
+    geo = mission_geometry(s, load_cloud(s.plant))
+    b1 = budgets(geo.cands.radius)["B1"]
+    need = (geo.takeoff().planned_length + geo.landing().planned_length) * (1 + s.planner.reserve_margin)
+    assert need < b1
+    check_first_view(s, geo, b1)  # the default pad beside the plant: affordable
+    with pytest.raises(BudgetError, match="cannot pay the take-off"):
+        check_first_view(s, geo, 0.99 * need)
