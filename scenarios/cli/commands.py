@@ -151,13 +151,16 @@ def run(a) -> dict:
         _raise_if_failed(s, a.scenario)
         return s
     say(a, f"{s['status']}: {s['n_views']} views, flown {s['flown_tour_m']:.3f} m of {s['budget_m']:.3f} m "
-           f"({s['budget_used_pct']:.1f} %), F1 {100 * (s['f1'] or 0):.2f} %",
+           f"({s['budget_used_pct']:.1f} %), F1 {100 * (s['f1'] or 0):.2f} %"
+           + (f", recall of all leaf points {100 * s['recall_all_leaves']:.2f} %"
+              if s.get("recall_all_leaves") is not None else ""),
         f"outputs in {out}/ (summary.json, steps.csv, reconstruction.ply, meshes/, mission.png"
         + (", mission.rrd)" if (out / "mission.rrd").exists() else ")"))
     if (out / "mission.rrd").exists():
         say(a, f"Rerun recording: {out}/mission.rrd  (open it with: rerun {out}/mission.rrd)")
     return {k: s[k] for k in ("status", "detail", "plant", "n_views", "views", "budget_m", "chord_total_m",
-                              "planned_total_m", "flown_tour_m", "budget_used_pct", "f1", "planner_model",
+                              "planned_total_m", "flown_tour_m", "budget_used_pct", "f1", "recall_all_leaves",
+                              "planner_model",
                               "timings_s")}
 
 

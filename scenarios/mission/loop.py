@@ -190,10 +190,10 @@ def run_mission(s: MissionScenario, cloud: PlantCloud, on_step=None, progress: b
         rec.leaf_meshes = world.plant.leaf_meshes
         rec.scenery, rec.ground_z = cloud.crop_classes((OTHER, TABLE)), world.plant.ground_z
         with rec.timings.part("visibility"):
-            # G: what the camera could see of the true plant (from the truth's own cylinder, whatever the model)
+            # G: the true leaves a fixed camera sees from the truth's cylinder, whatever the model and camera
             truth_model = model if s.planner.model == "truth" else planner_model_of(cloud, s.plant.voxel)
             renderer = WorldRenderer(world, k, truth_model.digest())
-            rec.reference_points = truth_reference(s, truth_model, renderer, cloud.ground_z())
+            rec.reference_points, rec.leaf_points = truth_reference(s, cloud, world)
             rec.truth_model = truth_model
             planner = start_planner(s, known, model, cands.views, renderer, k)
         rec.recon = GrowingReconstruction(rec.reference_points, s.metrics.f1_tolerance, RECON_VOXEL)

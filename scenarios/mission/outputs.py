@@ -51,6 +51,7 @@ def summary(rec, partial: bool) -> dict:
         tols = sorted({0.001, 0.002, 0.005, s.metrics.f1_tolerance})
         f1 = {f"{t * 1e3:g}mm": asdict(r) for t, r in f1_sensitivity(pts, rec.reference_points, tols).items()}
     main = f1.get(f"{s.metrics.f1_tolerance * 1e3:g}mm", {})
+    leaves = rec.leaf_points if rec.leaf_points is not None else np.zeros((0, 3))
     steps = rec.steps
     return _plain({
         "partial": partial, "status": rec.status, "detail": rec.detail,
@@ -71,10 +72,25 @@ def summary(rec, partial: bool) -> dict:
         "f1": main.get("f1"), "precision": main.get("precision"), "recall": main.get("recall"),
         "f1_sensitivity": f1, "reconstruction_points": int(len(pts)),
         "reference_points": int(len(rec.reference_points)) if rec.reference_points is not None else 0,
+        "recall_all_leaves": None if partial else recall_of(pts, leaves, s.metrics.f1_tolerance),
+        "leaf_points": int(len(leaves)),
         "surface": rec.surface,
         "planner_model": rec.planner_model,
         "timings_s": asdict(rec.timings),
     })
+
+
+def recall_of(points: np.ndarray, leaves: np.ndarray, tolerance: float) -> float | None:
+    """Fraction of ``leaves`` (L, 3) metres, every true leaf point, that some of ``points`` (R, 3) lies closer to
+    than ``tolerance``: recall against all leaf points, seen from the candidates or not (None without leaves)."""
+    if not len(leaves):
+        return None
+    if not len(points):
+        return 0.0
+    from scipy.spatial import cKDTree
+
+    d, _ = cKDTree(points).query(leaves, k=1, distance_upper_bound=tolerance)
+    return float(np.count_nonzero(d < tolerance) / len(leaves))
 
 
 def _chord_tour(rec, views) -> float:

@@ -3,7 +3,7 @@
 :func:`planner_cloud` says which full cloud the mission's geometry (model,
 cylinder, budget, obstacle) is built from; :func:`start_planner` builds the
 planner's belief with its visibility predictor, and :func:`truth_reference`
-the F1 reference G, which is always the true plant's.
+the F1 reference G, which is always the true plant's leaves at a fixed density, seen by a fixed camera.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from leafnbv.planner.views import quarter_cylinder
 from leafnbv.planner.visibility import Frustum, HPRVisibility, RenderedVisibility
 from leafnbv.scenarios.config.mission import MissionScenario
 from leafnbv.scenarios.model_sources.model import MatchSettings, PlannerModel, load_prior, prior_source
-from leafnbv.sim.plant.cloud import PlantCloud
+from leafnbv.sim.plant.cloud import PLANT_CLASSES, PlantCloud
 
 
 def planner_cloud(s: MissionScenario, cloud: PlantCloud) -> tuple[PlantCloud, dict]:
@@ -75,16 +75,54 @@ def start_planner(s: MissionScenario, model_cloud: PlantCloud, model: PlantCloud
     return PlannerModel(source, model, views, predict, match, camera=camera)
 
 
-def truth_reference(s: MissionScenario, truth: PlantCloud, renderer, ground_z: float) -> np.ndarray:
-    """G, (K, 3) metres world: the points of ``truth`` (the true plant's model cloud) on leaves that the
-    noise-free camera sees from some candidate of the truth's own cylinder (rows kept above ``ground_z`` +
-    the views' minimum altitude, as every cylinder), whatever the planner's model."""
-    cands = quarter_cylinder(*truth.bounds(), s.views, ground_z=ground_z)
-    vis = RenderedVisibility(truth.points, renderer, s.visibility.tolerance, plant_key=truth.digest())
-    seen = np.zeros(len(truth), bool)
+REFERENCE_VOXEL = 0.0015
+"""Metres: the true leaf points are thinned to this grid for the F1 reference, whatever the planner's model.
+Finer than F1's 2 mm tolerance with room to spare (a point on the leaf lies within ~1.06 mm, half a cell's
+diagonal, of a reference point, so noise-free surface points are never missed for the grid's sake); the
+scans' own density is ~0.5 mm, and 1.5 mm is the demo's planner density, so the demo's G keeps its size."""
+
+REFERENCE_RANGE = 10.0
+"""Metres: the reference camera's far plane, beyond any candidate's distance to the plant it looks at (the
+cylinder's radius is tens of centimetres): G is what the views could see, not what the flown camera's range
+lets it see, so a camera that sees less can only lose recall."""
+
+REFERENCE_TOLERANCE = 0.004
+"""Metres of depth agreement for a reference point to count as seen (the rendered visibility's default)."""
+
+
+def reference_camera():
+    """The fixed camera G is rendered with: the D405 at its default 424 x 240 mode, its minimum depth, to
+    :data:`REFERENCE_RANGE`; never the scenario's ``[camera]``."""
+    from leafnbv.sim.camera import Intrinsics
+
+    return dataclasses.replace(Intrinsics.d405(), far=REFERENCE_RANGE)
+
+
+def true_leaves(cloud: PlantCloud) -> PlantCloud:
+    """Every leaf point of the true ``cloud``, thinned to :data:`REFERENCE_VOXEL`: what recall against all
+    leaf points is measured on, and what G is taken from."""
+    return cloud.subset(cloud.leaf_index >= 0).voxel_downsample(REFERENCE_VOXEL)
+
+
+def truth_reference(s: MissionScenario, cloud: PlantCloud, world) -> tuple[np.ndarray, np.ndarray]:
+    """``(G, leaves)``, (K, 3) and (L, 3) metres world: the true plant's leaf points (:func:`true_leaves`) and
+    those of them the fixed noise-free :func:`reference_camera` sees, in the true scene ``world``, from some
+    candidate of the true plant's own cylinder (``s.views``, rows kept above the ground as every cylinder).
+
+    Nothing the planner is given (``plant.voxel``, ``planner.model``) nor the flown camera (``[camera]``,
+    ``visibility.tolerance``) changes G: a camera that sees less, or a coarser planner model, cannot shrink
+    the reference it is scored on."""
+    from leafnbv.sim.renderer import WorldRenderer
+
+    leaves = true_leaves(cloud)
+    plant = cloud.crop_classes(PLANT_CLASSES)
+    cands = quarter_cylinder(*plant.bounds(), s.views, ground_z=cloud.ground_z())
+    renderer = WorldRenderer(world, reference_camera(), f"{cloud.digest()} background={s.scene.background}")
+    vis = RenderedVisibility(leaves.points, renderer, REFERENCE_TOLERANCE, plant_key=leaves.digest())
+    seen = np.zeros(len(leaves), bool)
     for v in cands.views:
         seen[vis.visible(v)] = True
-    return truth.points[seen & (truth.leaf_index >= 0)]
+    return leaves.points[seen], leaves.points
 
 
 def observation_ids(cloud: PlantCloud, leaf: np.ndarray) -> np.ndarray:

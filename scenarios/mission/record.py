@@ -141,7 +141,10 @@ class MissionRecord:
     """(view, DepthFrame) per capture."""
     flight_logs: list = field(default_factory=list)
     reference_points: np.ndarray | None = None
-    """(G, 3) metres world: the leaf model points the noise-free camera sees from some candidate."""
+    """(G, 3) metres world: G, the true leaf points (1.5 mm grid) a fixed noise-free camera sees from some
+    candidate of the true plant's cylinder (:func:`~leafnbv.scenarios.mission.planning.truth_reference`)."""
+    leaf_points: np.ndarray | None = None
+    """(L, 3) metres world: every true leaf point on the same grid; recall is reported against these too."""
     timings: Timings = field(default_factory=Timings)
     flown_total: float = 0.0
     """Metres flown so far (everything: take-off, tour and landing once they happened)."""

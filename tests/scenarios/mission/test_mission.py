@@ -203,3 +203,31 @@ def test_a_charged_take_off_that_fits_the_budget_is_not_refused():
     check_first_view(s, geo, b1)  # the default pad beside the plant: affordable
     with pytest.raises(BudgetError, match="cannot pay the take-off"):
         check_first_view(s, geo, 0.99 * need)
+
+
+@pytest.fixture(scope="module")
+def reference_runs(tmp_path_factory):
+    """The reduced mission as is, with a 5 cm planner model, and with a camera that sees to 15 cm only."""
+    ov = REDUCED["mission"] + ["output.rrd=false", "output.figure=false"]
+    variants = {"default": [], "voxel": ["plant.voxel=0.05"], "far": ["camera.far=0.15"]}
+    return {k: run_scenario(DEMO, ov + extra, tmp_path_factory.mktemp(k), progress=False)
+            for k, extra in variants.items()}
+
+
+def test_the_f1_reference_is_the_true_plant_whatever_the_planner_is_given(reference_runs):
+    """Regression (issue 22, 4): G was the planner model's points, so plant.voxel=0.05 left 69 reference points and
+    F1 0.006.  G is the true leaves at a fixed 1.5 mm, whatever plant.voxel."""
+    d, v = reference_runs["default"], reference_runs["voxel"]
+    assert d["reference_points"] == v["reference_points"] > 1000
+    assert v["f1"] > 0.5 * d["f1"] > 0  # a coarse planner model plans worse; the metric does not collapse
+    for s in (d, v):  # recall against every true leaf point, beside G's
+        assert s["leaf_points"] == d["leaf_points"] >= s["reference_points"]
+        assert 0 < s["recall_all_leaves"] <= s["recall"] <= 1
+
+
+def test_a_camera_that_sees_less_does_not_score_higher(reference_runs):
+    """Regression (issue 22, 4): G was what the mission's own camera could see, so camera.far=0.15 shrank G and
+    raised F1 from 0.49 to 0.81."""
+    d, f = reference_runs["default"], reference_runs["far"]
+    assert f["reference_points"] == d["reference_points"]  # G does not depend on the camera flown
+    assert f["f1"] < d["f1"] and f["recall"] < d["recall"] and f["recall_all_leaves"] < d["recall_all_leaves"]
