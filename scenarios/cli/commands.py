@@ -150,8 +150,12 @@ def run(a) -> dict:
         say(a, f"{s['done']} of {s['runs']} runs done in {s['out']}; tables in {s['out']}/")
         _raise_if_failed(s, a.scenario)
         return s
+    if s.get("saw_leaf") is False and s["n_views"]:  # views captured, none saw a leaf
+        _raise_no_leaf(s, out)
     say(a, f"{s['status']}: {s['n_views']} views, flown {s['flown_tour_m']:.3f} m of {s['budget_m']:.3f} m "
-           f"({s['budget_used_pct']:.1f} %), F1 {100 * (s['f1'] or 0):.2f} %"
+           f"({s['budget_used_pct']:.1f} %), "
+           + (f"F1 {100 * s['f1']:.2f} %" if s["f1"] is not None else
+              "no view saw a leaf" if s.get("saw_leaf") is False else "F1 undefined (no reference point: G is empty)")
            + (f", recall of all leaf points {100 * s['recall_all_leaves']:.2f} %"
               if s.get("recall_all_leaves") is not None else ""),
         f"outputs in {out}/ (summary.json, steps.csv, reconstruction.ply, meshes/, mission.png"
@@ -160,8 +164,21 @@ def run(a) -> dict:
         say(a, f"Rerun recording: {out}/mission.rrd  (open it with: rerun {out}/mission.rrd)")
     return {k: s[k] for k in ("status", "detail", "plant", "n_views", "views", "budget_m", "chord_total_m",
                               "planned_total_m", "flown_tour_m", "budget_used_pct", "f1", "recall_all_leaves",
-                              "planner_model",
-                              "timings_s")}
+                              "planner_model", "timings_s")}
+
+
+def _raise_no_leaf(s: dict, out: Path) -> None:
+    """A mission that saw no leaf has no F1 to show: one error line (exit 2) saying why it may be, outputs kept.
+
+    Exit 2, not 0: the run completed, but a user who asked for a scan has none, and every way to get here
+    (views farther than the camera's far plane, a plant file whose leaves are far apart) is a setting to fix;
+    a sweep, which does not come here, keeps such a run as done with ``f1`` null and ``saw_leaf`` false."""
+    sc = s["scenario"]
+    raise LeafnbvError(
+        f"no view saw a leaf: {s['status']} after {s['n_views']} views, F1 undefined "
+        f"(G {s['reference_points']} points, {s['leaf_points']} leaf points); is camera.far "
+        f"({sc['camera']['far']} m) shorter than the views' distance to the plant (views.standoff "
+        f"{sc['views']['standoff']} m, plus radius_factor x the plant's width)? outputs in {out}/")
 
 
 def compare(a) -> None:

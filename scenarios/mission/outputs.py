@@ -41,11 +41,18 @@ def reconstruction_cloud(rec) -> PlantCloud:
                       name=f"{rec.plant_name}_reconstruction", source="leafnbv closed-loop mission, 1 mm voxels")
 
 
+NO_LEAF = "no view saw a leaf"
+"""What the summary's ``detail`` says of a mission whose reconstruction holds no leaf point (F1 undefined)."""
+
+
 def summary(rec, partial: bool) -> dict:
     s = rec.scenario
     pts, _ = rec.reconstruction
+    saw = len(pts) > 0  # the reconstruction holds leaf pixels only
     f1 = {}
-    if partial:  # after every step: the step's own F1, not the sensitivity sweep
+    if not saw:  # no F1: precision has nothing to count, and F1 = 0 would read as a score
+        pass
+    elif partial:  # after every step: the step's own F1, not the sensitivity sweep
         f1 = {f"{s.metrics.f1_tolerance * 1e3:g}mm": {"f1": rec.steps[-1].f1 if rec.steps else None}}
     elif rec.reference_points is not None and len(rec.reference_points):
         tols = sorted({0.001, 0.002, 0.005, s.metrics.f1_tolerance})
@@ -54,7 +61,9 @@ def summary(rec, partial: bool) -> dict:
     leaves = rec.leaf_points if rec.leaf_points is not None else np.zeros((0, 3))
     steps = rec.steps
     return _plain({
-        "partial": partial, "status": rec.status, "detail": rec.detail,
+        "partial": partial, "status": rec.status,
+        "detail": rec.detail if saw or partial else "; ".join(x for x in (rec.detail, NO_LEAF) if x),
+        "saw_leaf": saw,
         "plant": rec.plant_name, "seed": s.seed, "scenario": asdict(s),
         "views": [r.view for r in steps], "n_views": len(steps),
         "budget_m": rec.budget, "flown_total_m": rec.flown_total,

@@ -231,3 +231,27 @@ def test_a_camera_that_sees_less_does_not_score_higher(reference_runs):
     d, f = reference_runs["default"], reference_runs["far"]
     assert f["reference_points"] == d["reference_points"]  # G does not depend on the camera flown
     assert f["f1"] < d["f1"] and f["recall"] < d["recall"] and f["recall_all_leaves"] < d["recall_all_leaves"]
+
+
+@pytest.mark.parametrize("blind", [["views.standoff=10"], ["camera.far=0.06"], ["plant.file=FAR_LEAF"]],
+                         ids=["standoff-10m", "far-plane-short-of-the-views", "a-leaf-10m-away"])
+def test_a_mission_that_sees_no_leaf_says_so_and_exits_2(tmp_path, capsys, blind):
+    """Regression (issue 22, 5): a mission whose views saw no leaf printed 'F1 0.00 %' beside f1: null in
+    summary.json.  Now the summary says "no view saw a leaf" (f1, precision, recall null; recall of all leaf
+    points 0) and ``run`` ends in one error line with exit 2, its outputs kept."""
+    far = tmp_path / "far.xyz"  # two leaves 10 m apart on a stem: the cylinder is 10 m wide
+    far.write_text("//X Y Z R G B class instance\n" + "".join(
+        f"{x} {y} 100 40 170 60 1 {k}\n" for k, pts in ((1, [(0, 0), (5, 0), (10, 0), (0, 5)]),
+                                                          (2, [(10000, 0), (10005, 0), (10000, 5)])) for x, y in pts)
+        + "0 0 0 100 100 100 2 3\n0 0 50 100 100 100 2 3\n")
+    blind = [b.replace("FAR_LEAF", json.dumps(str(far))) for b in blind]
+    out = tmp_path / "out"
+    ov = [x for o in REDUCED["mission"] + ["output.figure=false"] + blind for x in ("--set", o)]
+    assert main(["run", str(DEMO), "--out", str(out), "--no-rrd", *ov]) == 2
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("error")]
+    assert len(err) == 1 and err[0].startswith("error: no view saw a leaf"), err
+    assert str(out) in err[0]  # where the outputs are
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "COMPLETED" and s["saw_leaf"] is False and "no view saw a leaf" in s["detail"]
+    assert s["f1"] is None and s["precision"] is None and s["recall"] is None and s["reconstruction_points"] == 0
+    assert s["recall_all_leaves"] == 0.0 and s["leaf_points"] > 0
