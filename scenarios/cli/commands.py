@@ -91,13 +91,14 @@ def offline(a) -> dict:
     return r
 
 
-def _raise_if_failed(r: dict, scenario) -> None:
-    """A grid whose runs failed ends in one clear line (the finished runs and tables are kept)."""
+def _raise_if_failed(r: dict, scenario, retry: str = "") -> None:
+    """A grid whose runs failed ends in one clear line (the finished runs and tables are kept); ``retry`` is a
+    hint appended to it."""
     if not r.get("failed"):
         return
     first = next(iter(r.get("failures", {}).values()), "")
     raise LeafnbvError(f"{r['failed']} of {r['runs']} runs failed, first: {first}; the others are done and kept "
-                       f"(list them: leafnbv sweep status {scenario} --out {r['out']})")
+                       f"(list them: leafnbv sweep status {scenario} --out {r['out']}){retry}")
 
 
 def validate(a) -> dict:
@@ -166,14 +167,34 @@ def run(a) -> dict:
         say(a, f"{s['done']} of {s['runs']} runs done in {s['out']}; tables in {s['out']}/")
         _raise_if_failed(s, a.scenario)
         return s
+    if s.get("saw_leaf") is False and s["n_views"]:  # views captured, none saw a leaf
+        _raise_no_leaf(s, out)
     say(a, f"{s['status']}: {s['n_views']} views, flown {s['flown_tour_m']:.3f} m of {s['budget_m']:.3f} m "
-           f"({s['budget_used_pct']:.1f} %), F1 {100 * (s['f1'] or 0):.2f} %",
+           f"({s['budget_used_pct']:.1f} %), "
+           + (f"F1 {100 * s['f1']:.2f} %" if s["f1"] is not None else
+              "no view saw a leaf" if s.get("saw_leaf") is False else "F1 undefined (no reference point: G is empty)")
+           + (f", recall of all leaf points {100 * s['recall_all_leaves']:.2f} %"
+              if s.get("recall_all_leaves") is not None else ""),
         f"outputs in {out}/ ({', '.join(written_outputs(out))})")
     if (out / "mission.rrd").exists():
         say(a, f"Rerun recording: {out}/mission.rrd  (open it with: rerun {out}/mission.rrd)")
     return {k: s[k] for k in ("status", "detail", "plant", "n_views", "views", "budget_m", "chord_total_m",
-                              "planned_total_m", "flown_tour_m", "budget_used_pct", "f1", "planner_model",
-                              "timings_s")}
+                              "planned_total_m", "flown_tour_m", "budget_used_pct", "f1", "recall_all_leaves",
+                              "planner_model", "timings_s")}
+
+
+def _raise_no_leaf(s: dict, out: Path) -> None:
+    """A mission that saw no leaf has no F1 to show: one error line (exit 2) saying why it may be, outputs kept.
+
+    Exit 2, not 0: the run completed, but a user who asked for a scan has none, and every way to get here
+    (views farther than the camera's far plane, a plant file whose leaves are far apart) is a setting to fix;
+    a sweep, which does not come here, keeps such a run as done with ``f1`` null and ``saw_leaf`` false."""
+    sc = s["scenario"]
+    raise LeafnbvError(
+        f"no view saw a leaf: {s['status']} after {s['n_views']} views, F1 undefined "
+        f"(G {s['reference_points']} points, {s['leaf_points']} leaf points); is camera.far "
+        f"({sc['camera']['far']} m) shorter than the views' distance to the plant (views.standoff "
+        f"{sc['views']['standoff']} m, plus radius_factor x the plant's width)? outputs in {out}/")
 
 
 def compare(a) -> None:
@@ -192,9 +213,9 @@ def sweep(a) -> dict:
     writable((a.out, "--out", True))
     r = run_sweep(a.target[0], a.out, a.executor, a.workers, a.scheduler, a.retry_failed, a.set or [],
                   progress=not a.json)
-    if r["pending"] or r["failed"]:
-        print(f"{r['done']} of {r['runs']} runs done, {r['failed']} failed, {r['pending']} pending"
-              + (" (run again with --retry-failed to retry the failures)" if r["failed"] else ""), file=sys.stderr)
+    if r["pending"]:
+        print(f"{r['done']} of {r['runs']} runs done, {r['failed']} failed, {r['pending']} pending", file=sys.stderr)
+    _raise_if_failed(r, a.target[0], "; run again with --retry-failed to retry them")  # exit 2, as offline
     return r
 
 

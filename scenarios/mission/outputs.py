@@ -41,19 +41,29 @@ def reconstruction_cloud(rec) -> PlantCloud:
                       name=f"{rec.plant_name}_reconstruction", source="leafnbv closed-loop mission, 1 mm voxels")
 
 
+NO_LEAF = "no view saw a leaf"
+"""What the summary's ``detail`` says of a mission whose reconstruction holds no leaf point (F1 undefined)."""
+
+
 def summary(rec, partial: bool) -> dict:
     s = rec.scenario
     pts, _ = rec.reconstruction
+    saw = len(pts) > 0  # the reconstruction holds leaf pixels only
     f1 = {}
-    if partial:  # after every step: the step's own F1, not the sensitivity sweep
+    if not saw:  # no F1: precision has nothing to count, and F1 = 0 would read as a score
+        pass
+    elif partial:  # after every step: the step's own F1, not the sensitivity sweep
         f1 = {f"{s.metrics.f1_tolerance * 1e3:g}mm": {"f1": rec.steps[-1].f1 if rec.steps else None}}
     elif rec.reference_points is not None and len(rec.reference_points):
         tols = sorted({0.001, 0.002, 0.005, s.metrics.f1_tolerance})
         f1 = {f"{t * 1e3:g}mm": asdict(r) for t, r in f1_sensitivity(pts, rec.reference_points, tols).items()}
     main = f1.get(f"{s.metrics.f1_tolerance * 1e3:g}mm", {})
+    leaves = rec.leaf_points if rec.leaf_points is not None else np.zeros((0, 3))
     steps = rec.steps
     return _plain({
-        "partial": partial, "status": rec.status, "detail": rec.detail,
+        "partial": partial, "status": rec.status,
+        "detail": rec.detail if saw or partial else "; ".join(x for x in (rec.detail, NO_LEAF) if x),
+        "saw_leaf": saw,
         "plant": rec.plant_name, "seed": s.seed, "scenario": asdict(s),
         "views": [r.view for r in steps], "n_views": len(steps),
         "budget_m": rec.budget, "flown_total_m": rec.flown_total,
@@ -62,7 +72,7 @@ def summary(rec, partial: bool) -> dict:
         "landing": asdict(rec.landing) if rec.landing else None,
         "transits_charged": rec.charge_transits,
         "planned_total_m": rec.planned_total,
-        "planned_tour_m": rec.planned_total - sum(x.planned_m for x in (rec.takeoff, rec.landing) if x),
+        "planned_tour_m": max(0.0, rec.planned_total - sum(x.planned_m for x in (rec.takeoff, rec.landing) if x)),
         "chord_total_m": chord_flown(rec),
         "chord_tour_m": _chord_tour(rec, [r.view for r in steps]),
         "unsafe_views": list(rec.unsafe_views), "s1": int(rec.cands.start), "s1_note": rec.s1_note,
@@ -71,6 +81,8 @@ def summary(rec, partial: bool) -> dict:
         "f1": main.get("f1"), "precision": main.get("precision"), "recall": main.get("recall"),
         "f1_sensitivity": f1, "reconstruction_points": int(len(pts)),
         "reference_points": int(len(rec.reference_points)) if rec.reference_points is not None else 0,
+        "recall_all_leaves": None if partial else recall_of(pts, leaves, s.metrics.f1_tolerance),
+        "leaf_points": int(len(leaves)),
         "surface": rec.surface,
         "planner_model": rec.planner_model,
         "timings_s": asdict(rec.timings),
@@ -89,6 +101,19 @@ def chord_flown(rec) -> float:
     if rec.landing is None or len(views) < 2:
         return legs
     return legs + float(np.linalg.norm(rec.cands.positions[views[-1]] - rec.cands.positions[views[0]]))
+
+
+def recall_of(points: np.ndarray, leaves: np.ndarray, tolerance: float) -> float | None:
+    """Fraction of ``leaves`` (L, 3) metres, every true leaf point, that some of ``points`` (R, 3) lies closer to
+    than ``tolerance``: recall against all leaf points, seen from the candidates or not (None without leaves)."""
+    if not len(leaves):
+        return None
+    if not len(points):
+        return 0.0
+    from scipy.spatial import cKDTree
+
+    d, _ = cKDTree(points).query(leaves, k=1, distance_upper_bound=tolerance)
+    return float(np.count_nonzero(d < tolerance) / len(leaves))
 
 
 def _chord_tour(rec, views) -> float:

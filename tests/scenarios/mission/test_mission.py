@@ -5,6 +5,7 @@ import json
 import pytest
 
 from leafnbv import SCENARIOS_DIR
+from leafnbv.errors import LeafnbvError
 from leafnbv.scenarios.cli.main import main
 from leafnbv.scenarios.config import ConfigError, load_scenario
 from leafnbv.scenarios.mission.compare import compare
@@ -120,3 +121,141 @@ def test_bad_scenario_values_name_the_key(tmp_path, capsys):
 def test_a_preset_is_found_by_name():
     kind, s = load_scenario("demo")
     assert kind == "mission" and s.plant.file.endswith("plant_A2_20220620_a.xyz")
+
+
+@pytest.mark.parametrize("high", [["views.n_columns=1", "views.n_rows=1"], ["views.min_altitude=0.2"]],
+                         ids=["one-view", "high-rows"])
+def test_landing_from_a_high_first_view_touches_nothing(tmp_path, high):
+    """Regression (issue 22, 1): a landing from a high s1 ended ``COLLISION: landing: ground`` with the body
+    resting 6 mm above the pad: pybullet's speculative contact points (positive distance, no force) were taken
+    for a touch."""
+    ov = REDUCED["mission"] + ["output.rrd=false", "output.figure=false"]
+    s = run_scenario(DEMO, ov + high, tmp_path, progress=False)
+    assert s["status"] == "COMPLETED", s["detail"]
+    assert s["landing"]["status"] == "OK" and s["landing"]["flown_m"] > 0
+
+
+def test_a_second_run_into_a_folder_in_use_is_refused_before_any_work(tmp_path, capsys):
+    """Regression (issue 22, 3): two runs into one --out both exited 0, leaving one's summary.json beside the
+    other's mission.rrd.  The second is one error line naming the folder, exit 2, the folder untouched."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "summary.json").write_text('{"from": "the run in flight"}')
+    holder = subprocess.Popen(  # a run in flight: another process holding the folder's writer lock
+        [sys.executable, "-c", "import sys; from leafnbv.scenarios.mission.writer_lock import mission_folder\n"
+         f"with mission_folder({str(out)!r}):\n    print('held', flush=True); sys.stdin.read()"],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        assert main(["run", str(DEMO), "--out", str(out), "--no-rrd", "--set", "views.n_rows=3"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith(f"error: {out}: another run is writing into this folder")
+        assert f"(pid {holder.pid})" in err[0]
+        assert (out / "summary.json").read_text() == '{"from": "the run in flight"}'  # nothing cleared or written
+    finally:
+        holder.communicate("")
+    # the holder is gone: the kernel dropped its lock, and the folder is free again
+    from leafnbv.scenarios.mission.writer_lock import mission_folder
+
+    with mission_folder(out):
+        with pytest.raises(LeafnbvError, match="another run is writing"):  # also within one process
+            with mission_folder(out):
+                pass
+
+
+def test_a_mission_that_cannot_afford_its_first_view_does_not_fly(tmp_path, capsys):
+    """Regression (issue 22, 2): with take-off and landing charged ([pad] charge) and a pad 5 m out, B1 cannot
+    pay the take-off to s1 and the landing back; the mission flew anyway, used 461.5 % of the budget and
+    printed 'flown -0.000 m'.  Now: one error line, exit 2, nothing flown, the summary says why."""
+    out = tmp_path / "out"
+    ov = [x for o in REDUCED["mission"] + ["pad.charge=true", "pad.outside=5.0"] for x in ("--set", o)]
+    assert main(["run", str(DEMO), "--out", str(out), "--no-rrd", *ov]) == 2
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip() and "view/s]" not in ln]  # no progress bar
+    assert len(err) == 1 and err[0].startswith("error: budget B1 (") and "cannot pay the take-off" in err[0], err
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "FAILED" and "cannot pay the take-off" in s["detail"] and s["n_views"] == 0
+    assert s.get("takeoff") is None and not (out / "steps.csv").exists()  # it never left the pad
+
+
+def test_the_tour_flown_is_never_negative():
+    """Regression (issue 22, 2): with no tour flown, flown_total - take-off - landing came out -2e-16 in floating
+    point and the terminal printed 'flown -0.000 m'."""
+    from leafnbv.scenarios.mission.record import MissionRecord, Transit
+
+    a, c = 2.52342948498507, 1.55350050175778  # (0 + a + c) - a - c == -2.2e-16
+    rec = MissionRecord(None, "p", None, None, 1.0, charge_transits=True)
+    rec.flown_total = rec.planned_total = 0.0 + a + c
+    rec.takeoff, rec.landing = Transit("takeoff", a, a, 1.0, 0.0, "OK"), Transit("landing", c, c, 2.0, 0.0, "OK")
+    assert rec.flown_total - a - c < 0  # the arithmetic that printed -0.000
+    assert rec.flown_tour == 0.0 and f"{rec.flown_tour:.3f}" == "0.000"
+
+
+def test_a_charged_take_off_that_fits_the_budget_is_not_refused():
+    from leafnbv.planner.views import budgets
+    from leafnbv.scenarios.mission.affordable import BudgetError, check_first_view
+    from leafnbv.scenarios.mission.geometry import mission_geometry
+    from leafnbv.scenarios.mission.run import load_cloud
+
+    _, s = load_scenario(DEMO, REDUCED["mission"] + ["pad.charge=true"])
+    geo = mission_geometry(s, load_cloud(s.plant))
+    b1 = budgets(geo.cands.radius)["B1"]
+    need = (geo.takeoff().planned_length + geo.landing().planned_length) * (1 + s.planner.reserve_margin)
+    assert need < b1
+    check_first_view(s, geo, b1)  # the default pad beside the plant: affordable
+    with pytest.raises(BudgetError, match="cannot pay the take-off"):
+        check_first_view(s, geo, 0.99 * need)
+
+
+@pytest.fixture(scope="module")
+def reference_runs(tmp_path_factory):
+    """The reduced mission as is, with a 5 cm planner model, and with a camera that sees to 15 cm only."""
+    ov = REDUCED["mission"] + ["output.rrd=false", "output.figure=false"]
+    variants = {"default": [], "voxel": ["plant.voxel=0.05"], "far": ["camera.far=0.15"]}
+    return {k: run_scenario(DEMO, ov + extra, tmp_path_factory.mktemp(k), progress=False)
+            for k, extra in variants.items()}
+
+
+def test_the_f1_reference_is_the_true_plant_whatever_the_planner_is_given(reference_runs):
+    """Regression (issue 22, 4): G was the planner model's points, so plant.voxel=0.05 left 69 reference points and
+    F1 0.006.  G is the true leaves at a fixed 1.5 mm, whatever plant.voxel."""
+    d, v = reference_runs["default"], reference_runs["voxel"]
+    assert d["reference_points"] == v["reference_points"] > 1000
+    assert v["f1"] > 0.5 * d["f1"] > 0  # a coarse planner model plans worse; the metric does not collapse
+    for s in (d, v):  # recall against every true leaf point, beside G's
+        assert s["leaf_points"] == d["leaf_points"] >= s["reference_points"]
+        assert 0 < s["recall_all_leaves"] <= s["recall"] <= 1
+
+
+def test_a_camera_that_sees_less_does_not_score_higher(reference_runs):
+    """Regression (issue 22, 4): G was what the mission's own camera could see, so camera.far=0.15 shrank G and
+    raised F1 from 0.49 to 0.81."""
+    d, f = reference_runs["default"], reference_runs["far"]
+    assert f["reference_points"] == d["reference_points"]  # G does not depend on the camera flown
+    assert f["f1"] < d["f1"] and f["recall"] < d["recall"] and f["recall_all_leaves"] < d["recall_all_leaves"]
+
+
+@pytest.mark.parametrize("blind", [["views.standoff=10"], ["camera.far=0.06"], ["plant.file=FAR_LEAF"]],
+                         ids=["standoff-10m", "far-plane-short-of-the-views", "a-leaf-10m-away"])
+def test_a_mission_that_sees_no_leaf_says_so_and_exits_2(tmp_path, capsys, blind):
+    """Regression (issue 22, 5): a mission whose views saw no leaf printed 'F1 0.00 %' beside f1: null in
+    summary.json.  Now the summary says "no view saw a leaf" (f1, precision, recall null; recall of all leaf
+    points 0) and ``run`` ends in one error line with exit 2, its outputs kept."""
+    far = tmp_path / "far.xyz"  # two leaves 10 m apart on a stem: the cylinder is 10 m wide
+    far.write_text("//X Y Z R G B class instance\n" + "".join(
+        f"{x} {y} 100 40 170 60 1 {k}\n" for k, pts in ((1, [(0, 0), (5, 0), (10, 0), (0, 5)]),
+                                                          (2, [(10000, 0), (10005, 0), (10000, 5)])) for x, y in pts)
+        + "0 0 0 100 100 100 2 3\n0 0 50 100 100 100 2 3\n")
+    blind = [b.replace("FAR_LEAF", json.dumps(str(far))) for b in blind]
+    out = tmp_path / "out"
+    ov = [x for o in REDUCED["mission"] + ["output.figure=false"] + blind for x in ("--set", o)]
+    assert main(["run", str(DEMO), "--out", str(out), "--no-rrd", *ov]) == 2
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("error")]
+    assert len(err) == 1 and err[0].startswith("error: no view saw a leaf"), err
+    assert str(out) in err[0]  # where the outputs are
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "COMPLETED" and s["saw_leaf"] is False and "no view saw a leaf" in s["detail"]
+    assert s["f1"] is None and s["precision"] is None and s["recall"] is None and s["reconstruction_points"] == 0
+    assert s["recall_all_leaves"] == 0.0 and s["leaf_points"] > 0
