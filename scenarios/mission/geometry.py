@@ -114,6 +114,7 @@ def cached_routed_distances(positions: np.ndarray, yaws: np.ndarray, obstacle: O
     import hashlib
 
     from leafnbv.atomicio import atomic_path
+    from leafnbv.cachefile import read_entry
     from leafnbv.sim.plant.mesh_cache import default_cache_dir
 
     h = hashlib.sha1(np.ascontiguousarray(obstacle.tree.data, np.float64).tobytes())
@@ -121,12 +122,15 @@ def cached_routed_distances(positions: np.ndarray, yaws: np.ndarray, obstacle: O
     h.update(np.ascontiguousarray(yaws, np.float64).tobytes())
     h.update(repr((params, env, obstacle.axis_xy.tolist(), "routes-v2")).encode())
     path = default_cache_dir() / "routes" / f"{h.hexdigest()}.npy"
-    try:
-        out = np.load(path, allow_pickle=False)
-        if out.shape == (len(positions), len(positions)):
-            return out
-    except (OSError, ValueError):
-        pass
+    def read(p):
+        got = np.load(p, allow_pickle=False)
+        if got.shape != (len(positions), len(positions)):
+            raise ValueError(f"shape {got.shape}, not {(len(positions), len(positions))}")
+        return got
+
+    out = read_entry(path, read)  # a damaged entry (empty, cut short) is removed with a warning and rebuilt
+    if out is not None:
+        return out
     out = routed_distances(positions, obstacle, params,
                            lambda i, j, route: route_clear(route, yaws[i], yaws[j], obstacle.coarse, env))
     with atomic_path(path) as tmp:

@@ -203,3 +203,26 @@ def test_spawn_without_a_display_says_so_and_keeps_the_recording(tmp_path, capsy
     assert len(warning) == 1 and "--spawn: no display" in warning[0] and "viewer was not opened" in warning[0]
     assert (out / "mission.rrd").stat().st_size > 0 and f"{out}/mission.rrd" in warning[0]
     assert "mission.rrd)" in std.out  # listed among the outputs
+
+
+def test_a_damaged_route_cache_entry_is_one_warning_and_rebuilt(tmp_path, monkeypatch):
+    """Regression (issue 22, item 10): an empty routes/*.npy raised EOFError on every rerun."""
+    import numpy as np
+
+    from leafnbv import SCENARIOS_DIR
+    from leafnbv.cachefile import CacheWarning
+    from leafnbv.scenarios.config import load_scenario
+    from leafnbv.scenarios.mission.geometry import mission_geometry
+    from leafnbv.scenarios.mission.run import load_cloud
+
+    monkeypatch.setenv("LEAFNBV_CACHE", str(tmp_path))
+    _, s = load_scenario(SCENARIOS_DIR / "demo.toml", ['plant.file=""', "plant.stage=1", "views.n_rows=3",
+                                                       "plant.voxel=0.004"])
+    cloud = load_cloud(s.plant)
+    first = mission_geometry(s, cloud, cloud).routed
+    (entry,) = (tmp_path / "routes").glob("*.npy")
+    for damage in (b"", entry.read_bytes()[:40]):
+        entry.write_bytes(damage)
+        with pytest.warns(CacheWarning, match="damaged cache entry"):
+            again = mission_geometry(s, cloud, cloud).routed
+        assert np.array_equal(again, first) and np.array_equal(np.load(entry), first)
