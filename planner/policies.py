@@ -1,9 +1,10 @@
-"""View-selection policies under a travel budget, and the planning loop that runs them.
+"""View-selection policies under a travel budget, and :func:`plan`, the offline tour loop that runs them.
 
 A :class:`PlanningProblem` fixes the plant model, the candidates, their
 visible sets and the budget.  :func:`plan` runs a policy from s1 until no
 unvisited view is affordable, observing each executed view, and returns the
-closed tour.  Every policy keeps the invariant: the closed tour
+closed tour (the loop is :func:`~leafnbv.planner.tour.run_tour`, shared with
+the closed-loop mission).  Every policy keeps the invariant: the closed tour
 (current -> next -> s1) never exceeds the budget, no view repeats, the tour
 ends at s1.
 
@@ -18,12 +19,13 @@ Receding horizon scoring (``RecedingHorizon.scoring``):
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Callable, Protocol
 
 import numpy as np
 
 from leafnbv.planner.gains import Gain
 from leafnbv.planner.state import ObservationState
+from leafnbv.planner.tour import DistanceCharge, TourParts, run_tour
 from leafnbv.planner.views import CandidateSet, distance_matrix, tour_cost
 
 EPS = 1e-9  # metres of slack on budget comparisons (float sums of the same legs)
@@ -193,22 +195,33 @@ class PlanResult:
         return self.tour_length / self.budget if self.budget > 0 else 0.0
 
 
-def plan(problem: PlanningProblem, policy: Policy, max_views: int | None = None) -> PlanResult:
-    """Run ``policy`` from s1 until nothing affordable is left (or ``max_views`` are visited)."""
-    s1 = problem.start
-    state = problem.initial_state().add(problem.visible[s1])
-    seq, gains = [s1], [0.0]
-    spent = 0.0
-    while max_views is None or len(seq) < max_views:
-        current = seq[-1]
-        # budget_left is what may still be spent on current -> ... -> s1
-        v = policy.next_view(problem, state, current, frozenset(seq), problem.budget - spent)
-        if v is None:
-            break
-        gains.append(policy.gain.score(state.new_points(problem.visible[v]), state) if hasattr(policy, "gain") else 0.0)
-        spent += problem.dist[current, v]
-        state = state.add(problem.visible[v])
-        seq.append(int(v))
-    gain_name = getattr(getattr(policy, "gain", None), "name", "")
-    return PlanResult(policy.name, gain_name, tuple(seq), tour_cost(problem.dist, seq), problem.budget, state, tuple(gains))
+def choose_with(policy: Policy, problem: Callable[[], PlanningProblem], state: Callable[[], ObservationState],
+                blocked: frozenset[int] = frozenset()) -> Callable[[int, frozenset[int], float], int | None]:
+    """A :class:`~leafnbv.planner.tour.TourParts` ``choose``: ``policy`` on the current ``problem()`` and
+    ``state()`` (a belief may rebuild both after every observation), never choosing a view in ``blocked``."""
 
+    def choose(here: int, visited: frozenset[int], budget_left: float) -> int | None:
+        return policy.next_view(problem(), state(), here, visited | blocked, budget_left)
+
+    return choose
+
+
+def plan(problem: PlanningProblem, policy: Policy, max_views: int | None = None) -> PlanResult:
+    """Run ``policy`` from s1 until nothing affordable is left (or ``max_views`` are visited): the tour loop
+    (:func:`~leafnbv.planner.tour.run_tour`) with ``problem.dist`` as cost and charge and each view's visible
+    set as its observation."""
+    gain = getattr(policy, "gain", None)
+    state = [problem.initial_state()]
+    gains: list[float] = []
+
+    def observe(v: int) -> bool:
+        now = state[0]
+        gains.append(gain.score(now.new_points(problem.visible[v]), now) if gains and gain is not None else 0.0)
+        state[0] = now.add(problem.visible[v])
+        return True
+
+    charge = DistanceCharge(problem.dist, problem.budget)
+    parts = TourParts(choose_with(policy, lambda: problem, lambda: state[0]), charge.go, observe, charge.budget_left)
+    seq = run_tour(problem.start, parts, max_views).sequence
+    return PlanResult(policy.name, getattr(gain, "name", ""), seq, tour_cost(problem.dist, seq), problem.budget,
+                      state[0], tuple(gains))
