@@ -206,10 +206,11 @@ def choose_with(policy: Policy, problem: Callable[[], PlanningProblem], state: C
     return choose
 
 
-def plan(problem: PlanningProblem, policy: Policy, max_views: int | None = None) -> PlanResult:
-    """Run ``policy`` from s1 until nothing affordable is left (or ``max_views`` are visited): the tour loop
-    (:func:`~leafnbv.planner.tour.run_tour`) with ``problem.dist`` as cost and charge and each view's visible
-    set as its observation."""
+def plan(problem: PlanningProblem, policy: Policy, max_views: int | None = None,
+         blocked: frozenset[int] = frozenset()) -> PlanResult:
+    """Run ``policy`` from s1 until nothing affordable is left (or ``max_views`` are visited), never choosing a
+    view in ``blocked``: the tour loop (:func:`~leafnbv.planner.tour.run_tour`) with ``problem.dist`` as cost
+    and charge and each view's visible set as its observation."""
     gain = getattr(policy, "gain", None)
     state = [problem.initial_state()]
     gains: list[float] = []
@@ -221,7 +222,7 @@ def plan(problem: PlanningProblem, policy: Policy, max_views: int | None = None)
         return True
 
     charge = DistanceCharge(problem.dist, problem.budget)
-    parts = TourParts(choose_with(policy, lambda: problem, lambda: state[0]), charge.go, observe, charge.budget_left)
+    parts = TourParts(choose_with(policy, lambda: problem, lambda: state[0], blocked), charge.go, observe, charge.budget_left)
     seq = run_tour(problem.start, parts, max_views).sequence
     return PlanResult(policy.name, getattr(gain, "name", ""), seq, tour_cost(problem.dist, seq), problem.budget,
                       state[0], tuple(gains))

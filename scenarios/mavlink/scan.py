@@ -1,7 +1,8 @@
 """A scenario's planned scan as routed waypoints, its home pad and geofence, and ``leafnbv mavlink export``.
 
-The scan is the scenario's planner run offline on HPR visibility over
-routed costs (the same candidates, vehicle and routes a mission flies), its
+The scan is the scenario's planner run offline on its own model source and
+visibility model over routed costs (the same candidates, vehicle and routes
+a mission flies: :mod:`~leafnbv.scenarios.mission.preplanned`), its
 closed tour turned into body waypoints: every routing point a waypoint to
 fly through, every view one to hold at and capture.  The mission a
 mission's vehicle flies starts and ends on the home pad beside the plant
@@ -23,7 +24,8 @@ from leafnbv.flight.mavlink.items import Geofence
 from leafnbv.flight.mavlink.mission import build_mission, write_wpl
 from leafnbv.flight.trajectory import Waypoint
 from leafnbv.scenarios.config.mission import MissionScenario, load_scenario
-from leafnbv.scenarios.mission.geometry import MissionGeometry, mission_geometry
+from leafnbv.scenarios.mission.geometry import MissionGeometry
+from leafnbv.scenarios.mission.preplanned import preplan_tour
 from leafnbv.scenarios.mission.run import load_cloud
 
 
@@ -40,18 +42,10 @@ class Scan:
 
 
 def plan_scan(s: MissionScenario, cloud) -> Scan:
-    """The scenario's planned closed tour as routed waypoints."""
-    from leafnbv.planner.methods import make_policy
-    from leafnbv.planner.policies import PlanningProblem, plan
-    from leafnbv.planner.views import budgets
-    from leafnbv.planner.visibility import HPRVisibility
-
-    geo = mission_geometry(s, cloud)
-    model, cands = geo.model, geo.cands
-    vis = HPRVisibility(model.points, s.visibility.radius, plant_key=model.digest())
-    problem = PlanningProblem(model.points, model.leaf_index, cands, tuple(vis.visible(v) for v in cands.views),
-                              budgets(cands.radius)[s.planner.budget], dist=geo.routed)
-    seq = list(plan(problem, make_policy(s.planner.method, s.planner.window, s.planner.scoring)).sequence)
+    """The scenario's planned closed tour (:func:`~leafnbv.scenarios.mission.preplanned.preplan_tour`: its
+    ``planner.model`` and ``visibility.model``, routed costs) as routed waypoints."""
+    tour = preplan_tour(s, cloud)
+    geo, seq = tour.geo, list(tour.sequence)
     route = geo.route(seq + [seq[0]])
     up, down = geo.takeoff(), geo.landing()
     # above the pad (where NAV_TAKEOFF ends), the routed way to s1, the tour, the way back to above the pad;
@@ -86,8 +80,10 @@ def home_of(scan: Scan) -> np.ndarray:
 
 
 def rtl_alt_of(s: MissionScenario, scan: Scan, home_enu) -> float:
-    """Metres above home an RTL climbs to: over the plant's top by the routing and RTL clearances."""
-    top = float(scan.geo.model.points[:, 2].max())
+    """Metres above home an RTL climbs to: over the top of what routing keeps clear of (the true plant and
+    scene with ``routing.obstacle = "truth"``, even when the planner planned on a smaller prior) by the routing
+    and RTL clearances."""
+    top = max(float(scan.geo.model.points[:, 2].max()), float(scan.geo.obstacle.tree.data[:, 2].max()))
     return top + s.routing.clearance + s.mavlink.rtl_clearance - float(home_enu[2])
 
 

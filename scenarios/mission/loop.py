@@ -24,12 +24,16 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from functools import cached_property
+from typing import Callable
 
 import numpy as np
 
 from leafnbv.flight.control import GeometricController
 from leafnbv.flight.fly import OK, FlightLog, FlyParams, fly
 from leafnbv.planner.methods import make_policy
+from leafnbv.planner.policies import choose_with
+from leafnbv.planner.tour import TourParts, run_tour
 from leafnbv.planner.views import budgets
 from leafnbv.scenarios.config.mission import MissionScenario
 from leafnbv.scenarios.evaluation.incremental import GrowingReconstruction
@@ -81,7 +85,10 @@ class Mission:
     rng: np.random.Generator
     planner: PlannerModel
     truth: PlantCloud
+    on_step: Callable[[MissionRecord], None] | None = None
     sim_t: float = 0.0
+    _arrival: tuple = ()
+    """``(log, planned, chord, flown)`` of the move that reached the view :meth:`observe` captures next."""
 
     def fly(self, legs, settle_after=None) -> FlightLog:
         """Fly ``legs`` from the current state; the flight is recorded and charged."""
@@ -128,6 +135,52 @@ class Mission:
         rec.frames.append((view, frame))
         rec.sequence.append(int(view))
         return step
+
+    # ------------------------------------------------ the tour loop's parts (planner.tour.TourParts)
+    def timed(self, choose):
+        """``choose`` timed into the record's planning seconds."""
+        def timed_choose(here, visited, budget_left):
+            with self.rec.timings.part("planning"):
+                return choose(here, visited, budget_left)
+
+        return timed_choose
+
+    def arrived(self, log: FlightLog, planned: float, chord: float, flown: float | None = None) -> None:
+        """Note how the vehicle reached the view :meth:`observe` captures next (the take-off reaches s1)."""
+        self._arrival = (log, planned, chord, flown)
+
+    def go(self, here: int, v: int) -> bool:
+        """Fly the routed legs here -> ``v`` (the flight charges the budget what it flew); False, and the
+        mission's status, when the flight failed."""
+        rec, geo = self.rec, self.geo
+        plan = geo.route([here, v])
+        log = self.fly(plan.legs, settle_after={plan.stop_leg_end[-1]})
+        if log.status != OK:
+            rec.status, rec.detail = MissionStatus(log.status.value), f"flying to view {v}: {log.hit}"
+            return False
+        self.arrived(log, plan.planned_length, geo.chord(here, v))
+        return True
+
+    def observe(self, v: int) -> bool:
+        """Capture at ``v`` (reached as :meth:`arrived` noted); False once the flight home from there no longer
+        fits the budget (the mission's status says so)."""
+        rec, start = self.rec, self.geo.cands.start
+        self.capture(v, *self._arrival)
+        if v != start and rec.charged + self.geo.routed[v, start] + self.landing_reserve > rec.budget:
+            rec.status = MissionStatus.BUDGET_EXCEEDED
+            rec.detail = f"after view {v} the flight home no longer fits the budget"
+        if self.on_step:
+            self.on_step(rec)
+        return rec.status == MissionStatus.RUNNING
+
+    @cached_property
+    def landing_reserve(self) -> float:
+        """:meth:`reserve`, planned once (the landing's route does not change)."""
+        return self.reserve()
+
+    def budget_left(self) -> float:
+        """Metres not yet charged, less the landing's when the scenario charges it."""
+        return self.rec.budget - self.rec.charged - self.landing_reserve
 
     def transit(self, phase: str, plan) -> FlightLog:
         """Fly the take-off or the landing; recorded on its own (not the tour's)."""
@@ -206,35 +259,16 @@ def run_mission(s: MissionScenario, cloud: PlantCloud, on_step=None, progress: b
         body.set_gimbal(pad.pitch)  # level on the pad; the take-off turns it to s1's pitch
         m = Mission(s, geo, rec, world, body, GeometricController(geo.vehicle, dt=world.params.timestep),
                     s.flight.fly_params(), k, s.camera.noise_model() if s.camera.noise else None,
-                    np.random.default_rng(s.seed), planner, cloud)
+                    np.random.default_rng(s.seed), planner, cloud, on_step)
         rec.timings.setup = time.perf_counter() - t0
         log = m.transit("takeoff", geo.takeoff())  # settles at s1
         if log.status != OK:
             rec.status, rec.detail = MissionStatus(log.status.value), f"taking off: {log.hit}"
             return rec
-        m.capture(cands.start, log, 0.0, 0.0, flown=0.0)  # the take-off is reported on its own
-        if on_step:
-            on_step(rec)
+        m.arrived(log, 0.0, 0.0, flown=0.0)  # the take-off is reported on its own
         blocked = frozenset(rec.unsafe_views)
-        reserve = m.reserve()
-        while rec.status == MissionStatus.RUNNING:
-            here = rec.sequence[-1]
-            with rec.timings.part("planning"):
-                v = policy.next_view(planner.problem(cands, rec.budget, cost), planner.state, here,
-                                     frozenset(rec.sequence) | blocked, rec.budget - rec.charged - reserve)
-            if v is None:
-                break
-            plan = geo.route([here, v])
-            log = m.fly(plan.legs, settle_after={plan.stop_leg_end[-1]})
-            if log.status != OK:
-                rec.status, rec.detail = MissionStatus(log.status.value), f"flying to view {v}: {log.hit}"
-                break
-            m.capture(int(v), log, plan.planned_length, geo.chord(here, v))
-            if rec.charged + geo.routed[v, cands.start] + reserve > rec.budget:
-                rec.status = MissionStatus.BUDGET_EXCEEDED
-                rec.detail = f"after view {v} the flight home no longer fits the budget"
-            if on_step:
-                on_step(rec)
+        choose = choose_with(policy, lambda: planner.problem(cands, rec.budget, cost), lambda: planner.state, blocked)
+        run_tour(cands.start, TourParts(m.timed(choose), m.go, m.observe, m.budget_left))
         if rec.status in (MissionStatus.RUNNING, MissionStatus.BUDGET_EXCEEDED):
             m.fly_home()
     return rec

@@ -49,6 +49,14 @@ def _rendered(renderer, tolerance: float, cache: bool):
     return predict
 
 
+def predictor(s: MissionScenario, renderer, intrinsics, cache: bool = True):
+    """The scenario's visibility model as ``predict(model, views) -> [(K_v,) int64 indices into model]``: HPR
+    (culled to ``intrinsics``' frustum if the scenario says so), or rendering through ``renderer``."""
+    if s.visibility.model == "hpr":
+        return _hpr(s, intrinsics, cache)
+    return _rendered(renderer, s.visibility.tolerance, cache)
+
+
 def start_planner(s: MissionScenario, model_cloud: PlantCloud, model: PlantCloud, views, renderer,
                   intrinsics) -> PlannerModel:
     """The planner's belief at take-off: ``model`` (the planner's model of ``model_cloud``) predicted with HPR or

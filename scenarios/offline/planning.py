@@ -10,13 +10,15 @@ visibility model finds from there, and scored against the truth's own G.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from typing import Callable
 
 import numpy as np
 
 from leafnbv.planner.methods import POLICY_METHODS, make_policy
 from leafnbv.planner.oracle import solve_oracle
-from leafnbv.planner.policies import PlanningProblem, plan
-from leafnbv.planner.views import quarter_cylinder, tour_cost
+from leafnbv.planner.policies import PlanningProblem, Policy, choose_with, plan
+from leafnbv.planner.tour import DistanceCharge, TourParts, run_tour
+from leafnbv.planner.views import CandidateSet, distance_matrix, quarter_cylinder, tour_cost
 from leafnbv.planner.visibility import Frustum, HPRVisibility
 from leafnbv.scenarios.config.offline import OfflineScenario
 from leafnbv.scenarios.model_sources.model import (UNKNOWN_LEAF_TOLERANCE, MatchSettings, PlannerModel, leaf_ids,
@@ -90,17 +92,29 @@ def _plan_observed(side: PlannerSide, s: OfflineScenario, truth_model: PlantClou
     belief = PlannerModel("observed", side.model, side.cands.views, predict, match)
     ids = leaf_ids(truth_model)
     policy = make_policy(method, s.planner.window, s.planner.scoring)
-    s1 = side.cands.start
-    seq, spent = [s1], 0.0
-    belief.observe(truth_model.points[side.seen[s1]], ids[side.seen[s1]], seq)
-    problem = belief.problem(side.cands, budget, None)
-    while True:
-        current = seq[-1]
-        v = policy.next_view(problem, belief.state, current, frozenset(seq), budget - spent)
-        if v is None:
-            break
-        spent += problem.dist[current, v]
-        seq.append(int(v))
-        belief.observe(truth_model.points[side.seen[v]], ids[side.seen[v]], seq)
-        problem = belief.problem(side.cands, budget, problem.dist)
-    return seq, tour_cost(problem.dist, seq)
+    return plan_on_belief(belief, side.cands, budget, distance_matrix(side.cands.positions), policy,
+                          lambda v: (truth_model.points[side.seen[v]], ids[side.seen[v]]))
+
+
+def plan_on_belief(belief: PlannerModel, cands: CandidateSet, budget: float, dist: np.ndarray, policy: Policy,
+                   sees: Callable[[int], tuple[np.ndarray, np.ndarray]],
+                   blocked: frozenset[int] = frozenset()) -> tuple[tuple[int, ...], float]:
+    """``(sequence, tour_length)``: ``policy`` run offline on a belief that takes in what each view saw.
+
+    The tour loop (:func:`~leafnbv.planner.tour.run_tour`) with cost and charge ``dist`` ((M, M) float64 metres
+    between ``cands``, Euclidean or routed) and, as observation, ``sees(v)``: the (K, 3) metres world points view
+    ``v`` sees of the true plant and their (K,) int64 leaf instance ids (-1: not a leaf), which
+    :meth:`PlannerModel.observe` matches to the model (an ``observed`` belief is rebuilt and predicted again).
+    No view in ``blocked`` is chosen.
+    """
+    visited: list[int] = []
+
+    def observe(v: int) -> bool:
+        visited.append(v)
+        belief.observe(*sees(v), visited)
+        return True
+
+    charge = DistanceCharge(dist, budget)
+    choose = choose_with(policy, lambda: belief.problem(cands, budget, dist), lambda: belief.state, blocked)
+    seq = run_tour(cands.start, TourParts(choose, charge.go, observe, charge.budget_left)).sequence
+    return seq, tour_cost(dist, seq)
