@@ -24,7 +24,7 @@ from leafnbv.flight.routing import Obstacle, RoutingParams, routed_distances
 from leafnbv.flight.trajectory import Limits, Waypoint, camera_waypoint
 from leafnbv.planner.views import CandidateSet, quarter_cylinder
 from leafnbv.scenarios.config.mission import MissionScenario
-from leafnbv.sim.plant.cloud import BACKGROUND, PLANT_CLASSES, SCENE_CLASSES, PlantCloud
+from leafnbv.sim.plant.cloud import BACKGROUND, SCENE_CLASSES, PlantCloud, planner_model_of
 from leafnbv.sim.quadrotor import QuadParams
 
 
@@ -150,22 +150,17 @@ def touchdown_height(vehicle: QuadParams) -> float:
     return max(float(vehicle.collision_half_extent[2]), camera_bottom) + 0.005
 
 
-def _model(s: MissionScenario, cloud: PlantCloud) -> PlantCloud:
-    model = cloud.crop_classes(PLANT_CLASSES)
-    return model.voxel_downsample(s.plant.voxel) if s.plant.voxel else model
-
-
 def mission_geometry(s: MissionScenario, cloud: PlantCloud, obstacle_cloud: PlantCloud | None = None) -> MissionGeometry:
     """The geometry of scenario ``s`` on the full labelled scan ``cloud`` (metres, world).  Routes, the
     view-safety check, the ground and the pad come from ``obstacle_cloud`` when given (a planner that plans
     on a prior scan, flying near the true plant)."""
-    model = _model(s, cloud)
+    model = planner_model_of(cloud, s.plant.voxel)
     real = cloud if obstacle_cloud is None else obstacle_cloud
     ground = real.ground_z()
     cands = quarter_cylinder(*model.bounds(), s.views, ground_z=ground)
     vehicle = s.vehicle.params()
     scene = scene_points(real, s)
-    plant = model if real is cloud else _model(s, real)
+    plant = model if real is cloud else planner_model_of(real, s.plant.voxel)
     solid = np.vstack([plant.points, scene]) if len(scene) else plant.points  # what the body must not touch
     obstacle = Obstacle.from_points(solid, cands.centre[:2])
     clearance, view_clearance = s.routing.resolved(vehicle)  # 0 in the scenario: from the vehicle's size

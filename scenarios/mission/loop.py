@@ -41,9 +41,9 @@ from leafnbv.scenarios.mission.geometry import MissionGeometry, mission_geometry
 from leafnbv.scenarios.mission.planning import observation_ids, planner_cloud, start_planner, truth_reference
 from leafnbv.scenarios.mission.record import MissionRecord, MissionStatus, Step, Transit
 from leafnbv.sim.camera import Intrinsics, NoiseModel, render
-from leafnbv.sim.plant.cloud import OTHER, TABLE, PlantCloud
+from leafnbv.sim.plant.cloud import OTHER, TABLE, PlantCloud, planner_model_of
 from leafnbv.sim.quadrotor import QuadrotorBody
-from leafnbv.scenarios.model_sources.model import PlannerModel, planner_model_of
+from leafnbv.scenarios.model_sources.model import PlannerModel
 from leafnbv.sim.renderer import WorldRenderer
 from leafnbv.sim.world import SimWorld
 

@@ -23,9 +23,9 @@ from leafnbv.planner.views import budgets
 from leafnbv.scenarios.config.mission import MissionScenario
 from leafnbv.scenarios.mission.geometry import MissionGeometry, mission_geometry
 from leafnbv.scenarios.mission.planning import planner_cloud, predictor, start_planner
-from leafnbv.scenarios.model_sources.model import leaf_ids, planner_model_of
+from leafnbv.scenarios.model_sources.model import leaf_ids
 from leafnbv.scenarios.offline.planning import plan_on_belief
-from leafnbv.sim.plant.cloud import PlantCloud
+from leafnbv.sim.plant.cloud import PlantCloud, planner_model_of
 
 
 @dataclass(frozen=True, eq=False)

@@ -49,7 +49,7 @@ from scipy.spatial import cKDTree
 from leafnbv.planner.policies import PlanningProblem
 from leafnbv.planner.state import ObservationState
 from leafnbv.scenarios.config.schema import ConfigError
-from leafnbv.sim.plant.cloud import LEAF, LEAF_CLASSES, PLANT_CLASSES, PlantCloud
+from leafnbv.sim.plant.cloud import LEAF, LEAF_CLASSES, PlantCloud
 
 UNKNOWN_LEAF_TOLERANCE = 0.004
 """Metres: offline, where no camera section gives a match tolerance, the closed loop's default."""
@@ -270,8 +270,3 @@ def _nearest(tree: cKDTree, pts: np.ndarray, tolerance: float) -> np.ndarray:
     d, i = tree.query(pts, k=1, distance_upper_bound=tolerance)
     return np.unique(i[np.isfinite(d)]).astype(np.int64)
 
-
-def planner_model_of(cloud: PlantCloud, voxel: float) -> PlantCloud:
-    """The cloud the planner works on: plant classes only, voxel-downsampled (0: every point)."""
-    cloud = cloud.crop_classes(PLANT_CLASSES)
-    return cloud.voxel_downsample(voxel) if voxel else cloud

@@ -22,8 +22,8 @@ from leafnbv.planner.views import CandidateSet, distance_matrix, quarter_cylinde
 from leafnbv.planner.visibility import Frustum, HPRVisibility
 from leafnbv.scenarios.config.offline import OfflineScenario
 from leafnbv.scenarios.model_sources.model import (UNKNOWN_LEAF_TOLERANCE, MatchSettings, PlannerModel, leaf_ids,
-                                              load_prior, planner_model_of, prior_source)
-from leafnbv.sim.plant.cloud import PlantCloud
+                                              load_prior, prior_source)
+from leafnbv.sim.plant.cloud import PlantCloud, planner_model_of
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,7 @@ from leafnbv.scenarios.config.offline import OfflineScenario
 from leafnbv.scenarios.config.sections import PlantsSection
 from leafnbv.scenarios.evaluation.metrics import f1_sensitivity
 from leafnbv.scenarios.offline.planning import plan_method, plan_on_side, prepare_side
-from leafnbv.sim.plant.cloud import PLANT_CLASSES, PlantCloud
+from leafnbv.sim.plant.cloud import PlantCloud, planner_model_of
 
 F1_SENSITIVITY = (0.001, 0.002, 0.005)
 
@@ -61,12 +61,6 @@ def load_cloud(spec: dict) -> PlantCloud:
     from leafnbv.sim.plant.generator import GenParams, generate_plant
 
     return generate_plant(spec["cultivar"], spec["stage"], spec["seed"], GenParams(setting=spec.get("setting", "pot"))).cloud
-
-
-def model_of(cloud: PlantCloud, voxel: float) -> PlantCloud:
-    """The plant model the planner sees: plant classes only, voxel-downsampled."""
-    cloud = cloud.crop_classes(PLANT_CLASSES)
-    return cloud.voxel_downsample(voxel) if voxel else cloud
 
 
 def visible_sets(cloud: PlantCloud, model: PlantCloud, cands, s: OfflineScenario) -> tuple:
@@ -106,7 +100,7 @@ class PreparedPlant:
 def prepare_plant(spec: dict, s: OfflineScenario) -> PreparedPlant:
     t0 = time.perf_counter()
     cloud = load_cloud(spec)
-    model = model_of(cloud, s.plants.voxel)
+    model = planner_model_of(cloud, s.plants.voxel)
     cands = quarter_cylinder(*model.bounds(), s.views, ground_z=cloud.ground_z())
     visible = visible_sets(cloud, model, cands, s)
     seen_any = np.zeros(len(model), bool)

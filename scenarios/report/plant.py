@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from leafnbv.planner.hpr import PAPER_RADIUS, hpr_visible
-from leafnbv.sim.plant.cloud import CLASS_NAMES, LEAF_CLASSES, PLANT_CLASSES, PlantCloud
+from leafnbv.sim.plant.cloud import CLASS_NAMES, LEAF_CLASSES, PLANT_CLASSES, PlantCloud, planner_model_of
 
 
 @dataclass(frozen=True)
@@ -45,9 +45,7 @@ def ring_cameras(cloud: PlantCloud, n_azimuth: int = 12, heights: tuple[float, .
 def occlusion_estimate(cloud: PlantCloud, voxel: float = 0.002, hpr_radius: float = PAPER_RADIUS,
                        n_azimuth: int = 12) -> OcclusionEstimate:
     """Fraction of leaf points hidden from every view of an outside ring (plant classes only)."""
-    plant = cloud.crop_classes(PLANT_CLASSES)
-    if voxel:
-        plant = plant.voxel_downsample(voxel)
+    plant = planner_model_of(cloud, voxel)
     cams = ring_cameras(plant, n_azimuth)
     is_leaf = np.isin(plant.class_ids, LEAF_CLASSES)
     seen = np.zeros(len(plant), bool)

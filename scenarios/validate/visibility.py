@@ -24,7 +24,7 @@ from leafnbv.scenarios.evaluation.metrics import f1_score
 from leafnbv.sim.renderer import WorldRenderer
 from leafnbv.atomicio import write_csv_atomic, write_json_atomic
 from leafnbv.sim.camera import Intrinsics
-from leafnbv.sim.plant.cloud import PLANT_CLASSES, PlantCloud
+from leafnbv.sim.plant.cloud import PlantCloud, planner_model_of
 from leafnbv.sim.world import SimWorld
 
 DEFAULT_RADII = (1.0, 5.0, 20.0, 50.0, 100.0, 300.0, 1000.0, 10000.0)
@@ -63,8 +63,7 @@ def validate_plant(cloud: PlantCloud, out_dir, intrinsics: Intrinsics = Intrinsi
     """Run the whole validation on one plant; write CSVs and ``validation.json`` into ``out_dir``."""
     t0 = time.perf_counter()
     out = Path(out_dir)
-    model = cloud.crop_classes(PLANT_CLASSES)
-    model = model.voxel_downsample(voxel) if voxel else model
+    model = planner_model_of(cloud, voxel)
     leaf_mask = model.leaf_index >= 0
     cands = quarter_cylinder(*model.bounds(), views, ground_z=cloud.ground_z())
     frustum = Frustum(*intrinsics.fov_deg(), intrinsics.near, intrinsics.far)

@@ -243,3 +243,11 @@ class PlantCloud:
             pts, rgb, cls.astype(np.int16), inst.astype(np.int32),
             name=self.name, source=self.source,
         )
+
+
+def planner_model_of(cloud: "PlantCloud", voxel: float) -> "PlantCloud":
+    """The cloud a planner plans on (its "model" of the plant): ``cloud``'s plant classes
+    (:data:`PLANT_CLASSES`) only, voxel-downsampled on ``voxel`` metres (0: every point).  The one builder:
+    the mission geometry, the offline runs, the F1 reference and the validations all take it from here."""
+    cloud = cloud.crop_classes(PLANT_CLASSES)
+    return cloud.voxel_downsample(voxel) if voxel else cloud

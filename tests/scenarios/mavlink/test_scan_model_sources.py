@@ -7,7 +7,7 @@ from leafnbv.scenarios.config.mission import load_scenario
 from leafnbv.scenarios.mavlink.scan import plan_scan
 from leafnbv.scenarios.mission.planning import planner_cloud
 from leafnbv.scenarios.mission.run import load_cloud
-from leafnbv.scenarios.model_sources.model import planner_model_of
+from leafnbv.sim.plant.cloud import planner_model_of
 
 GENERATED = ["views.n_rows=3", 'planner.budget="B1"', 'plant.file=""', "plant.stage=3"]
 
