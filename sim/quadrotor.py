@@ -106,20 +106,6 @@ class QuadParams:
         return np.array([np.ones(4), p[:, 1], -p[:, 0], -self.spin() * self.k_m / self.k_f])
 
 
-def crazyflie() -> QuadParams:
-    """The Crazyflie 2.x preset (:func:`leafnbv.sim.vehicles.crazyflie`)."""
-    from leafnbv.sim.vehicles import crazyflie as make
-
-    return make()
-
-
-def preset(name: str, **overrides) -> QuadParams:
-    """A named preset with fields overridden (:func:`leafnbv.sim.vehicles.preset`)."""
-    from leafnbv.sim.vehicles import preset as make
-
-    return make(name, **overrides)
-
-
 _ALLOC: dict = {}
 
 

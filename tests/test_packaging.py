@@ -54,6 +54,56 @@ def test_imports_point_one_way():
     assert not wrong, "\n".join(wrong)
 
 
+def _module_name(f: Path) -> str:
+    parts = list(f.relative_to(ROOT).with_suffix("").parts)
+    return ".".join(["leafnbv", *(parts[:-1] if parts[-1] == "__init__" else parts)])
+
+
+def _import_graph() -> dict[str, set[str]]:
+    """Module -> the project modules it imports, at module or function level (``from a import b`` counts
+    ``a.b`` when that is a module, else ``a``)."""
+    files = {_module_name(f): f for _, f in _modules()}
+    graph = {}
+    for name, f in files.items():
+        out = set()
+        for node in ast.walk(ast.parse(f.read_text(), str(f))):
+            if isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                subs = [f"{node.module}.{a.name}" for a in node.names if f"{node.module}.{a.name}" in files]
+                targets = subs or [node.module]
+            else:
+                continue
+            out |= {t for t in targets if t in files and t != name}
+        graph[name] = out
+    return graph
+
+
+def test_no_import_circles():
+    """Regression (issue 21): config.mission <-> config.offline <-> offline.runner and mission.run -> sweep ->
+    mission.run were circles, dodged by imports inside functions; a function-level import counts here too."""
+    graph = _import_graph()
+    circles = []
+
+    def visit(node, path, on_path, done):
+        on_path.add(node)
+        path.append(node)
+        for nxt in sorted(graph[node]):
+            if nxt in on_path:
+                circles.append(" -> ".join(path[path.index(nxt):] + [nxt]))
+            elif nxt not in done:
+                visit(nxt, path, on_path, done)
+        path.pop()
+        on_path.discard(node)
+        done.add(node)
+
+    done: set = set()
+    for start in sorted(graph):
+        if start not in done:
+            visit(start, [], set(), done)
+    assert not circles, "\n".join(circles)
+
+
 def test_planner_needs_only_numpy_scipy_open3d():
     stdlib = set(sys.stdlib_module_names)
     outside = []

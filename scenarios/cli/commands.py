@@ -141,7 +141,7 @@ def fly_route(a) -> dict:
 
 
 def run(a) -> dict:
-    from leafnbv.scenarios.mission.run import run_scenario
+    from leafnbv.scenarios.cli.dispatch import run_scenario
 
     out = Path(a.out or f"runs/{Path(a.scenario).stem}")
     s = run_scenario(a.scenario, a.set or [], out, rrd=a.rrd, spawn=a.spawn, progress=not a.json)

@@ -16,9 +16,12 @@ from leafnbv.planner.methods import POLICY_METHODS, PolicyMethod
 from leafnbv.planner.views import BUDGET_NAMES, BudgetName, CylinderParams
 from leafnbv.scenarios.config.offline import parse_offline
 from leafnbv.scenarios.config.paths import resolve_scenario_path
+from leafnbv.scenarios.config.plants import plant_specs
 from leafnbv.scenarios.config.schema import ConfigError, Range, apply_overrides, parse_scenario, positive, read_toml
 from leafnbv.scenarios.config.sections import (MetricsSection, PlannerSettings, PlantSection, PlantsSection,
-                                               RunSection, VisibilitySection)
+                                               RunSection, VisibilitySection, check_model_source)
+from leafnbv.scenarios.model_sources.model import has_prior
+
 
 @dataclass(frozen=True)
 class FlownPlannerSettings(PlannerSettings):
@@ -284,16 +287,6 @@ class MissionScenario:
                              "prior_age, or give prior_file)")
 
 
-def check_model_source(planner, visibility, methods=()) -> None:
-    """What a planner model source cannot be combined with (raises ``ValueError``)."""
-    if planner.model == "observed" and visibility.model != "hpr":
-        raise ValueError("[planner] model = \"observed\" is predicted again after every capture on a cloud that is "
-                         "never meshed: it needs [visibility] model = \"hpr\"")
-    if planner.model == "observed" and "oracle" in methods:
-        raise ValueError("[planner] model = \"observed\" plans one view at a time on what it has seen; the oracle "
-                         "plans the whole tour at once: drop \"oracle\" from methods (or use model = \"prior\")")
-
-
 @dataclass(frozen=True)
 class ClosedLoopGrid:
     """Missions over plants x budgets x methods; every other section is each mission's."""
@@ -320,8 +313,6 @@ class ClosedLoopGrid:
 
     def plant_sections(self) -> list[tuple[str, PlantSection]]:
         """``(name, [plant] section)`` of every plant of the grid, in order."""
-        from leafnbv.scenarios.offline.runner import plant_specs
-
         out = []
         for spec in plant_specs(self.plants):
             if "file" in spec:
@@ -334,8 +325,6 @@ class ClosedLoopGrid:
     def missions(self) -> list[tuple[dict, MissionScenario]]:
         """``(axes, mission)`` for every plant x budget x method of the grid; planning on a prior, the plants
         with no stage ``prior_age`` earlier are left out."""
-        from leafnbv.scenarios.model_sources.model import has_prior
-
         shared = {f.name: getattr(self, f.name) for f in dataclasses.fields(MissionScenario)
                   if f.name not in ("plant", "planner", "mavlink")}
         g = self.planner

@@ -14,7 +14,7 @@ from leafnbv.planner.methods import METHODS, Method
 from leafnbv.planner.views import BUDGET_NAMES, BudgetName, CylinderParams
 from leafnbv.scenarios.config.schema import ConfigError, apply_overrides, parse_scenario, positive, read_toml
 from leafnbv.scenarios.config.sections import (MetricsSection, PlannerSettings, PlantsSection, RunSection,
-                                               VisibilitySection)
+                                               VisibilitySection, check_model_source)
 
 __all__ = ["ConfigError", "OfflinePlannerSection", "OfflineScenario", "load_offline", "parse_offline"]
 
@@ -44,8 +44,6 @@ class OfflineScenario:
     run: RunSection = field(default_factory=RunSection)
 
     def __post_init__(self):
-        from leafnbv.scenarios.config.mission import check_model_source
-
         check_model_source(self.planner, self.visibility, self.planner.methods)
 
 

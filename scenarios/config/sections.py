@@ -139,3 +139,13 @@ class RunSection:
         if self.workers > available_cpus():
             raise ValueError(f"workers = {self.workers}, but this machine has {available_cpus()} processors "
                              f"(use at most {available_cpus()}; a Dask cluster takes --scheduler)")
+
+
+def check_model_source(planner, visibility, methods=()) -> None:
+    """What a planner model source cannot be combined with (raises ``ValueError``)."""
+    if planner.model == "observed" and visibility.model != "hpr":
+        raise ValueError("[planner] model = \"observed\" is predicted again after every capture on a cloud that is "
+                         "never meshed: it needs [visibility] model = \"hpr\"")
+    if planner.model == "observed" and "oracle" in methods:
+        raise ValueError("[planner] model = \"observed\" plans one view at a time on what it has seen; the oracle "
+                         "plans the whole tour at once: drop \"oracle\" from methods (or use model = \"prior\")")

@@ -28,7 +28,7 @@ from leafnbv.flight.mavlink.modes import Behaviour
 from leafnbv.scenarios.config.mission import load_scenario
 from leafnbv.scenarios.mavlink.scan import scan_mission
 from leafnbv.scenarios.mavlink.serve import build_vehicle, vehicle_params
-from leafnbv.scenarios.mission.run import load_cloud
+from leafnbv.scenarios.config.plants import load_cloud
 from leafnbv.atomicio import write_json_atomic
 from pymavlink import mavutil  # noqa: E402 (after leafnbv.flight.mavlink)
 

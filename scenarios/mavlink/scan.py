@@ -26,7 +26,7 @@ from leafnbv.flight.trajectory import Waypoint
 from leafnbv.scenarios.config.mission import MissionScenario, load_scenario
 from leafnbv.scenarios.mission.geometry import MissionGeometry
 from leafnbv.scenarios.mission.preplanned import preplan_tour
-from leafnbv.scenarios.mission.run import load_cloud
+from leafnbv.scenarios.config.plants import load_cloud
 
 
 @dataclass(frozen=True, eq=False)

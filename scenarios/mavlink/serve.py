@@ -23,7 +23,7 @@ from leafnbv.flight.mavlink.vehicle import SimVehicle, VehicleParams
 from leafnbv.atomicio import write_json_atomic
 from leafnbv.scenarios.config.mission import MissionScenario, load_scenario
 from leafnbv.scenarios.mavlink.scan import Scan, geofence_of, origin_of, rtl_alt_of, scan_mission
-from leafnbv.scenarios.mission.run import load_cloud
+from leafnbv.scenarios.config.plants import load_cloud
 
 
 def vehicle_params(s: MissionScenario, speed: float | None, flavour: str | None = None) -> VehicleParams:

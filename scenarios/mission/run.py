@@ -1,24 +1,14 @@
-"""``leafnbv run``: a scenario file run into a folder (one mission here; grids go through the sweep engine)."""
+"""One mission run into a folder: partial outputs after every capture, a final summary whatever ends it.
+
+(``leafnbv run`` dispatches a scenario by its kind in :mod:`~leafnbv.scenarios.cli.dispatch`.)
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from leafnbv.scenarios.config.mission import MissionScenario, load_scenario
-from leafnbv.scenarios.config.sections import PlantSection
-from leafnbv.sim.plant.cloud import PlantCloud
-
-
-def load_cloud(plant: PlantSection) -> PlantCloud:
-    """The full labelled cloud a ``[plant]`` section names: its file, or a generated plant."""
-    if plant.file:
-        from leafnbv.scenarios.config.paths import resolve_plant_file
-        from leafnbv.sim.plant.io import read_plant
-
-        return read_plant(resolve_plant_file(plant.file))
-    from leafnbv.sim.plant.generator import GenParams, generate_plant
-
-    return generate_plant(plant.cultivar, plant.stage, plant.seed, GenParams(setting=plant.setting)).cloud
+from leafnbv.scenarios.config.mission import MissionScenario
+from leafnbv.scenarios.config.plants import load_cloud
 
 
 def run_one(s: MissionScenario, out: Path, rrd: bool | None = None, spawn: bool = False, progress: bool = True) -> dict:
@@ -93,14 +83,3 @@ def _fly_into(s: MissionScenario, out: Path, rrd, spawn, progress, on_start) -> 
         result = write_summary(rec, out)
     return result
 
-
-def run_scenario(path, overrides=(), out: Path | None = None, rrd: bool | None = None, spawn: bool = False,
-                 progress: bool = True) -> dict:
-    """Run any scenario file: a mission into ``out``, or a grid (offline or closed loop) through the sweep engine."""
-    kind, cfg = load_scenario(path, overrides)
-    out = Path(out or f"runs/{Path(path).stem}")
-    if kind == "mission":
-        return run_one(cfg, out, rrd, spawn, progress)
-    from leafnbv.scenarios.sweep.driver import run_grid
-
-    return run_grid(path, out, overrides, progress=progress)

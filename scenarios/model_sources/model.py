@@ -120,17 +120,11 @@ def _dataset_sibling(path: Path, age: int) -> Path:
 
 def load_prior(source: dict, scene: PlantCloud) -> tuple[PlantCloud, dict]:
     """The prior cloud of :func:`prior_source`, placed in ``scene``'s frame, and what to report about it."""
-    if "file" in source:
-        from leafnbv.sim.plant.io import read_plant
+    from leafnbv.scenarios.config.plants import load_cloud
 
-        cloud = read_plant(source["file"])
-        info = {"prior": cloud.name, "prior_source": source["file"], "prior_age": source["age"]}
-    else:
-        from leafnbv.sim.plant.generator import GenParams, generate_plant
-
-        cloud = generate_plant(source["cultivar"], source["stage"], source["seed"],
-                               GenParams(setting=source["setting"])).cloud
-        info = {"prior": cloud.name, "prior_source": cloud.source, "prior_age": source["age"]}
+    cloud = load_cloud(source)
+    info = {"prior": cloud.name, "prior_source": source["file"] if "file" in source else cloud.source,
+            "prior_age": source["age"]}
     info["registration"] = {"method": "none"}
     if source["registration"] == "icp":
         from leafnbv.sim.plant.registration import register_scans

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import time
 from dataclasses import asdict, dataclass
-from pathlib import Path
 
 import numpy as np
 
@@ -21,46 +20,12 @@ from leafnbv.planner.policies import PlanningProblem
 from leafnbv.planner.views import budgets, quarter_cylinder
 from leafnbv.planner.visibility import Frustum, HPRVisibility
 from leafnbv.scenarios.config.offline import OfflineScenario
-from leafnbv.scenarios.config.sections import PlantsSection
+from leafnbv.scenarios.config.plants import load_cloud
 from leafnbv.scenarios.evaluation.metrics import f1_sensitivity
 from leafnbv.scenarios.offline.planning import plan_method, plan_on_side, prepare_side
 from leafnbv.sim.plant.cloud import PlantCloud, planner_model_of
 
 F1_SENSITIVITY = (0.001, 0.002, 0.005)
-
-
-def plant_specs(plants: PlantsSection) -> list[dict]:
-    """The plants of a ``[plants]`` section as plain dicts: ``{"file", "name"}`` or ``{"cultivar", "stage",
-    "seed", "name"}``."""
-    if plants.plants_dir:
-        from leafnbv.scenarios.config.schema import ConfigError
-
-        folder = Path(plants.plants_dir)
-        try:
-            files = sorted(p for p in folder.iterdir() if p.suffix.lower() in (".xyz", ".ply"))
-        except FileNotFoundError:
-            raise ConfigError(f"[plants] plants_dir: {folder}: no such folder") from None
-        except NotADirectoryError:
-            raise ConfigError(f"[plants] plants_dir: {folder}: not a folder") from None
-        if not files:
-            raise ConfigError(f"[plants] plants_dir: {folder}: no .xyz or .ply plant files")
-        return [{"file": str(f.resolve()), "name": f.stem} for f in files]
-    from leafnbv.sim.plant.stages import stage_name
-
-    suffix = "" if plants.setting == "pot" else f"_{plants.setting}"
-    return [{"cultivar": c, "stage": k, "seed": plants.seed, "setting": plants.setting, "name": stage_name(c, k) + suffix}
-            for c in plants.cultivars for k in plants.stages]
-
-
-def load_cloud(spec: dict) -> PlantCloud:
-    """The full labelled cloud of a plant spec (file or generator)."""
-    if "file" in spec:
-        from leafnbv.sim.plant.io import read_plant
-
-        return read_plant(spec["file"])
-    from leafnbv.sim.plant.generator import GenParams, generate_plant
-
-    return generate_plant(spec["cultivar"], spec["stage"], spec["seed"], GenParams(setting=spec.get("setting", "pot"))).cloud
 
 
 def visible_sets(cloud: PlantCloud, model: PlantCloud, cands, s: OfflineScenario) -> tuple:

@@ -34,6 +34,7 @@ from leafnbv.scenarios.config.mission import MissionScenario, parse_grid, parse_
 from leafnbv.scenarios.config.paths import resolve_plant_file, resolve_scenario_path
 from leafnbv.scenarios.config.offline import parse_offline
 from leafnbv.scenarios.config.schema import ConfigError, apply_overrides, plain, read_toml
+from leafnbv.scenarios.config.plants import plant_specs
 from leafnbv.sim.plant.stages import stage_name
 
 SWEEP_KEYS = ("kind", "base", "set", "axes")
@@ -146,8 +147,6 @@ def _set_key(data: dict, key: str, value, where: str) -> dict:
 
 
 def _offline_runs(data: dict, src: str, axes: dict) -> list[RunSpec]:
-    from leafnbv.scenarios.offline.runner import plant_specs
-
     from leafnbv.scenarios.model_sources.model import has_prior
 
     s = parse_offline(data, src)

@@ -5,7 +5,8 @@ import numpy as np
 from leafnbv.flight.control import GeometricController
 from leafnbv.flight.fly import FlightStatus, fly
 from leafnbv.flight.trajectory import Limits, Waypoint, plan_leg
-from leafnbv.sim.quadrotor import QuadrotorBody, preset
+from leafnbv.sim.quadrotor import QuadrotorBody
+from leafnbv.sim.vehicles import preset
 from leafnbv.sim.world import SimWorld
 
 

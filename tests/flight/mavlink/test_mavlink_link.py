@@ -288,7 +288,8 @@ def test_guided_setpoints_fly_the_vehicle_and_telemetry_reports_it():
     """End to end: GUIDED + armed, a streamed Ruckig reference flies the simulated body in pybullet to the
     leg's end, and the ground hears LOCAL_POSITION_NED (NED) saying so."""
     from leafnbv.flight.trajectory import plan_leg
-    from leafnbv.sim.quadrotor import QuadrotorBody, preset
+    from leafnbv.sim.quadrotor import QuadrotorBody
+    from leafnbv.sim.vehicles import preset
     from leafnbv.sim.world import SimWorld
 
     start, goal = np.array([0.0, 0.0, 0.5]), np.array([0.3, 0.2, 0.6])

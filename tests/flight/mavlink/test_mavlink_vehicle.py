@@ -34,7 +34,8 @@ class Rig:
     """A vehicle on the pad at (0, 0, 0) (body at the landed height) and a ground link to it."""
 
     def __init__(self, flavour="ardupilot", fence=FENCE, obstacle=None, speed=None):
-        from leafnbv.sim.quadrotor import QuadrotorBody, preset
+        from leafnbv.sim.quadrotor import QuadrotorBody
+        from leafnbv.sim.vehicles import preset
         from leafnbv.sim.world import SimWorld
 
         self.world = SimWorld()

@@ -6,7 +6,7 @@ from leafnbv.planner.views import budgets, tour_cost
 from leafnbv.scenarios.config.mission import load_scenario
 from leafnbv.scenarios.mavlink.scan import plan_scan
 from leafnbv.scenarios.mission.planning import planner_cloud
-from leafnbv.scenarios.mission.run import load_cloud
+from leafnbv.scenarios.config.plants import load_cloud
 from leafnbv.sim.plant.cloud import planner_model_of
 
 GENERATED = ["views.n_rows=3", 'planner.budget="B1"', 'plant.file=""', "plant.stage=3"]

@@ -12,7 +12,7 @@ from leafnbv import SCENARIOS_DIR
 from leafnbv.scenarios.config.mission import load_scenario
 from leafnbv.scenarios.mavlink.scan import plan_scan
 from leafnbv.scenarios.mission.loop import run_mission
-from leafnbv.scenarios.mission.run import load_cloud
+from leafnbv.scenarios.config.plants import load_cloud
 
 DEMO = SCENARIOS_DIR / "demo.toml"
 REDUCED = ["views.n_rows=3", "camera.width=160", "camera.height=90", 'planner.budget="B1"', "output.meshes=false"]

@@ -8,7 +8,7 @@ from leafnbv import SCENARIOS_DIR
 from leafnbv.scenarios.cli.main import main
 from leafnbv.scenarios.config import ConfigError, load_scenario
 from leafnbv.scenarios.mission.compare import compare
-from leafnbv.scenarios.mission.run import run_scenario
+from leafnbv.scenarios.cli.dispatch import run_scenario
 
 PRESETS = sorted(SCENARIOS_DIR.glob("*.toml"))
 DEMO = SCENARIOS_DIR / "demo.toml"

@@ -9,7 +9,7 @@ from leafnbv import SCENARIOS_DIR
 from leafnbv.scenarios.cli.main import main
 from leafnbv.scenarios.config import load_scenario
 from leafnbv.scenarios.mission.loop import run_mission
-from leafnbv.scenarios.mission.run import load_cloud
+from leafnbv.scenarios.config.plants import load_cloud
 from leafnbv.scenarios.sweep.driver import run_grid
 from leafnbv.scenarios.sweep.spec import load_sweep
 from leafnbv.sim.plant.generator import generate_plant

@@ -10,7 +10,8 @@ import pytest
 
 from leafnbv import SCENARIOS_DIR
 from leafnbv.scenarios.config.offline import load_offline
-from leafnbv.scenarios.offline.runner import plant_specs, prepare_plant, run_method
+from leafnbv.scenarios.config.plants import plant_specs
+from leafnbv.scenarios.offline.runner import prepare_plant, run_method
 
 PAPER = SCENARIOS_DIR / "paper_offline.toml"
 SMALL = ['plants.cultivars=["B"]', "plants.voxel=0.004", 'planner.methods=["attention", "cig", "rh-cig"]']

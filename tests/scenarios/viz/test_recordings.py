@@ -14,7 +14,7 @@ from leafnbv import SCENARIOS_DIR
 from leafnbv.scenarios.config.mission import load_scenario
 from leafnbv.scenarios.mission.loop import run_mission
 from leafnbv.scenarios.mission.outputs import write_final
-from leafnbv.scenarios.mission.run import load_cloud
+from leafnbv.scenarios.config.plants import load_cloud
 from leafnbv.scenarios.viz.mission_png import build
 from leafnbv.scenarios.viz.mission_rrd import PIECE_S, flight_steps, log_mission
 from leafnbv.scenarios.viz.readback import read_recording
