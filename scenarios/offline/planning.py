@@ -44,10 +44,11 @@ class PlannerSide:
 
 def prepare_side(spec: dict, s: OfflineScenario, cloud: PlantCloud, truth_model: PlantCloud, visible_sets) -> PlannerSide:
     """The prior of plant ``spec`` placed in ``cloud``'s frame, its candidates and predictions, and what each
-    candidate sees of ``truth_model``; ``visible_sets(cloud, model, cands, s)`` is the runner's visibility."""
+    candidate sees of ``truth_model``; ``visible_sets(cloud, model, cands, s)`` is the runner's visibility.
+    The cylinder's rows keep above the scene's ground (``cloud.ground_z()``), as the truth's and a mission's do."""
     prior, info = load_prior(prior_source(s.planner, spec), cloud)
     model = planner_model_of(prior, s.plants.voxel)
-    cands = quarter_cylinder(*model.bounds(), s.views)
+    cands = quarter_cylinder(*model.bounds(), s.views, ground_z=cloud.ground_z())
     predicted = visible_sets(prior, model, cands, s)
     seen = visible_sets(cloud, truth_model, cands, s)
     return PlannerSide(model, cands, predicted, seen, {"model": s.planner.model, **info})

@@ -95,3 +95,18 @@ def test_rendered_visibility_grid(tmp_path):
     assert rendered["tour_length_m"] <= rendered["budget_m"] + 1e-9
     assert rendered["reference_points"] != hpr["reference_points"]  # a different G: what the camera sees
     assert json.loads(json.dumps(rendered))["method"] == "rh-cig"
+
+
+def test_a_prior_s_cylinder_keeps_above_the_ground_as_the_truth_s_does():
+    """Regression (issue 21): the offline prior's cylinder left out the ground, putting its lowest row 3 mm
+    above the field; the truth's and a mission's keep ``views.min_altitude`` above it."""
+    from leafnbv.scenarios.config.plants import load_cloud, plant_specs
+    from leafnbv.scenarios.offline.runner import prepare_plant
+
+    s = load_offline(PAPER, ['plants.cultivars=["B"]', "plants.stages=[3]", "plants.voxel=0.004",
+                             'plants.setting="field"', 'planner.model="prior"', 'planner.methods=["cig"]'])
+    (spec,) = plant_specs(s.plants)
+    pp = prepare_plant(spec, s)
+    floor = load_cloud(spec).ground_z() + s.views.min_altitude
+    assert min(v.position[2] for v in pp.planner.cands.views) >= floor - 1e-9
+    assert min(v.position[2] for v in pp.cands.views) >= floor - 1e-9
