@@ -14,6 +14,11 @@ from enum import Enum
 
 import numpy as np
 
+from leafnbv.flight.fly import FlightLog
+from leafnbv.planner.views import CandidateSet
+from leafnbv.scenarios.config.mission import MissionScenario
+from leafnbv.scenarios.evaluation.incremental import GrowingReconstruction
+from leafnbv.sim.camera import DepthFrame
 from leafnbv.sim.plant.cloud import PlantCloud
 
 
@@ -118,28 +123,27 @@ class Timings:
 class MissionRecord:
     """What a mission produced, filled in as it runs."""
 
-    scenario: object
-    """The :class:`~leafnbv.scenarios.config.mission.MissionScenario`."""
+    scenario: MissionScenario
     plant_name: str
     model: PlantCloud
     """The planner's model cloud (the truth's, the prior's, or the prior with observations in place)."""
-    cands: object
-    """The :class:`~leafnbv.planner.views.CandidateSet`."""
+    cands: CandidateSet
+    """The candidate views (``cands.start`` is s1)."""
     budget: float
     """Metres."""
     status: MissionStatus = MissionStatus.RUNNING
     detail: str = ""
     steps: list[Step] = field(default_factory=list)
-    recon: object = None
-    """The :class:`~leafnbv.scenarios.evaluation.incremental.GrowingReconstruction` of observed leaf points
+    recon: GrowingReconstruction | None = None
+    """The reconstruction of observed leaf points
     (merged on 1 mm voxels) and its running F1 against G."""
-    flown_path: list = field(default_factory=list)
+    flown_path: list[np.ndarray] = field(default_factory=list)
     """Per flight, (K, 3) metres world of the body."""
-    reference_path: list = field(default_factory=list)
+    reference_path: list[np.ndarray] = field(default_factory=list)
     """Per flight, (K, 3) metres world of the reference."""
-    frames: list = field(default_factory=list)
+    frames: list[tuple[int, DepthFrame]] = field(default_factory=list)
     """(view, DepthFrame) per capture."""
-    flight_logs: list = field(default_factory=list)
+    flight_logs: list[FlightLog] = field(default_factory=list)
     reference_points: np.ndarray | None = None
     """(G, 3) metres world: the leaf model points the noise-free camera sees from some candidate."""
     timings: Timings = field(default_factory=Timings)
@@ -151,17 +155,17 @@ class MissionRecord:
     landing: Transit | None = None
     charge_transits: bool = False
     """The scenario charges take-off and landing to the budget too ([pad] charge)."""
-    predicted_sets: tuple = ()
+    predicted_sets: tuple[np.ndarray, ...] = ()
     """Per candidate, the model points the planner's visibility model predicts (K_v,) int64."""
-    rendered_sets: tuple = ()
+    rendered_sets: tuple[np.ndarray, ...] = ()
     """Per candidate, the model points the noise-free camera sees there (defines G)."""
     model_observed: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     """Model point indices matched by observations so far."""
     leaf_meshes: tuple = ()
-    sequence: list = field(default_factory=list)
+    sequence: list[int] = field(default_factory=list)
     """Views captured, in order (s1 first)."""
     surface: dict | None = None
-    unsafe_views: tuple = ()
+    unsafe_views: tuple[int, ...] = ()
     """Candidates excluded because the vehicle's body would touch the plant or scene there."""
     s1_note: str = ""
     """Why s1 is not the paper's (its view was unsafe), if it is not."""
