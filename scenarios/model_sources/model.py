@@ -48,6 +48,7 @@ from scipy.spatial import cKDTree
 
 from leafnbv.planner.policies import PlanningProblem
 from leafnbv.planner.state import ObservationState
+from leafnbv.scenarios.config.plants import load_cloud
 from leafnbv.scenarios.config.schema import ConfigError
 from leafnbv.sim.plant.cloud import LEAF, LEAF_CLASSES, PlantCloud
 
@@ -120,8 +121,6 @@ def _dataset_sibling(path: Path, age: int) -> Path:
 
 def load_prior(source: dict, scene: PlantCloud) -> tuple[PlantCloud, dict]:
     """The prior cloud of :func:`prior_source`, placed in ``scene``'s frame, and what to report about it."""
-    from leafnbv.scenarios.config.plants import load_cloud
-
     cloud = load_cloud(source)
     info = {"prior": cloud.name, "prior_source": source["file"] if "file" in source else cloud.source,
             "prior_age": source["age"]}

@@ -32,8 +32,8 @@ class PlannerSide:
 
     model: PlantCloud
     """The prior's planner model (plant classes, voxel-downsampled), metres, world."""
-    cands: object
-    """:class:`planner.views.CandidateSet` built from ``model``."""
+    cands: CandidateSet
+    """The candidate views built from ``model``."""
     predicted: tuple
     """Per candidate, (K,) int64 indices into ``model`` the visibility model predicts."""
     seen: tuple

@@ -17,12 +17,12 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from leafnbv.planner.policies import PlanningProblem
-from leafnbv.planner.views import budgets, quarter_cylinder
+from leafnbv.planner.views import CandidateSet, budgets, quarter_cylinder
 from leafnbv.planner.visibility import Frustum, HPRVisibility
 from leafnbv.scenarios.config.offline import OfflineScenario
 from leafnbv.scenarios.config.plants import load_cloud
 from leafnbv.scenarios.evaluation.metrics import f1_sensitivity
-from leafnbv.scenarios.offline.planning import plan_method, plan_on_side, prepare_side
+from leafnbv.scenarios.offline.planning import PlannerSide, plan_method, plan_on_side, prepare_side
 from leafnbv.sim.plant.cloud import PlantCloud, planner_model_of
 
 F1_SENSITIVITY = (0.001, 0.002, 0.005)
@@ -50,15 +50,15 @@ def visible_sets(cloud: PlantCloud, model: PlantCloud, cands, s: OfflineScenario
 class PreparedPlant:
     """What every run of one plant shares: the model, the candidates, per-view visibility and the reference."""
     model: PlantCloud
-    cands: object
-    """:class:`planner.views.CandidateSet` of the model."""
+    cands: CandidateSet
+    """The candidate views of the model."""
     visible: tuple
     """Per candidate view, (K,) int indices into ``model`` it sees."""
     reference: np.ndarray
     """(G, 3) float64, metres, world: leaf points visible from some candidate (the F1 reference)."""
     seconds_visibility: float
-    planner: object = None
-    """Planning on a prior: the :class:`~leafnbv.scenarios.offline.planning.PlannerSide` (the model, candidates
+    planner: PlannerSide | None = None
+    """Planning on a prior: what the planner knows (the model, candidates
     and visibility above stay the truth's: they give G and score the tour)."""
 
 
