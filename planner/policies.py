@@ -222,7 +222,8 @@ def plan(problem: PlanningProblem, policy: Policy, max_views: int | None = None,
         return True
 
     charge = DistanceCharge(problem.dist, problem.budget)
-    parts = TourParts(choose_with(policy, lambda: problem, lambda: state[0], blocked), charge.go, observe, charge.budget_left)
+    choose = choose_with(policy, lambda: problem, lambda: state[0], blocked)
+    parts = TourParts(choose, charge.go, observe, charge.budget_left)
     seq = run_tour(problem.start, parts, max_views).sequence
     return PlanResult(policy.name, getattr(gain, "name", ""), seq, tour_cost(problem.dist, seq), problem.budget,
                       state[0], tuple(gains))

@@ -7,7 +7,7 @@
 3. At the pose actually reached the depth camera renders a frame (noise on).
 4. Its points, labelled per leaf by segmentation, are the observation: they
    go into the reconstruction as they are, and, matched to the planner's
-   model (:class:`~leafnbv.scenarios.model_sources.model.PlannerModel`: the
+   model (:class:`~leafnbv.scenarios.model_sources.model.PlannerBelief`: the
    truth, a prior scan, or the prior with what was observed), update the
    planner's state.
 5. The flown length is charged.  When nothing is affordable the vehicle flies
@@ -43,7 +43,7 @@ from leafnbv.scenarios.mission.record import MissionRecord, MissionStatus, Step,
 from leafnbv.sim.camera import Intrinsics, NoiseModel, render
 from leafnbv.sim.plant.cloud import OTHER, TABLE, PlantCloud, planner_model_of
 from leafnbv.sim.quadrotor import QuadrotorBody
-from leafnbv.scenarios.model_sources.model import PlannerModel
+from leafnbv.scenarios.model_sources.model import PlannerBelief
 from leafnbv.sim.renderer import WorldRenderer
 from leafnbv.sim.world import SimWorld
 
@@ -83,7 +83,7 @@ class Mission:
     intrinsics: Intrinsics
     noise: NoiseModel | None
     rng: np.random.Generator
-    planner: PlannerModel
+    planner: PlannerBelief
     truth: PlantCloud
     on_step: Callable[[MissionRecord], None] | None = None
     sim_t: float = 0.0

@@ -15,7 +15,7 @@ import numpy as np
 from leafnbv.planner.views import quarter_cylinder
 from leafnbv.planner.visibility import Frustum, HPRVisibility, RenderedVisibility
 from leafnbv.scenarios.config.mission import MissionScenario
-from leafnbv.scenarios.model_sources.model import MatchSettings, PlannerModel, load_prior, prior_source
+from leafnbv.scenarios.model_sources.model import MatchSettings, PlannerBelief, load_prior, prior_source
 from leafnbv.sim.plant.cloud import PlantCloud
 
 
@@ -58,7 +58,7 @@ def predictor(s: MissionScenario, renderer, intrinsics, cache: bool = True):
 
 
 def start_planner(s: MissionScenario, model_cloud: PlantCloud, model: PlantCloud, views, renderer,
-                  intrinsics) -> PlannerModel:
+                  intrinsics) -> PlannerBelief:
     """The planner's belief at take-off: ``model`` (the planner's model of ``model_cloud``) predicted with HPR or
     by rendering (the true scene for ``truth``; the prior's own meshes in a world of its own for ``prior``),
     matched with the camera's tolerance; its camera sets come from ``renderer`` (the true scene)."""
@@ -80,7 +80,7 @@ def start_planner(s: MissionScenario, model_cloud: PlantCloud, model: PlantCloud
             sets = own(model, views)
         predict = lambda m, vs: [sets[v.index] for v in vs]  # noqa: E731 - the prior's model never changes
     match = MatchSettings(s.camera.match_tolerance, s.planner.prior_match_radius, s.plant.voxel)
-    return PlannerModel(source, model, views, predict, match, camera=camera)
+    return PlannerBelief(source, model, views, predict, match, camera=camera)
 
 
 def truth_reference(s: MissionScenario, truth: PlantCloud, renderer, ground_z: float) -> np.ndarray:

@@ -31,11 +31,11 @@ from leafnbv.sim.plant.cloud import PlantCloud, planner_model_of
 @dataclass(frozen=True, eq=False)
 class PreplannedTour:
     """``sequence`` the views in visiting order, s1 first (the return to s1 implied), planned on ``geo``;
-    ``planner_model`` what the planner planned on (as a mission's summary reports it)."""
+    ``planned_on`` what the planner planned on (as a mission's summary reports it)."""
 
     geo: MissionGeometry
     sequence: tuple[int, ...]
-    planner_model: dict
+    planned_on: dict
 
 
 def preplan_tour(s: MissionScenario, cloud: PlantCloud) -> PreplannedTour:

@@ -148,7 +148,7 @@ class MatchSettings:
     """Metres: the observed points' grid in an ``observed`` model (the planner's model voxel; 0 keeps them)."""
 
 
-class PlannerModel:
+class PlannerBelief:
     """The planner's belief about the plant: its model, what of it has been observed, what each candidate shows.
 
     Attributes:

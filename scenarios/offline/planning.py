@@ -21,7 +21,7 @@ from leafnbv.planner.tour import DistanceCharge, TourParts, run_tour
 from leafnbv.planner.views import CandidateSet, distance_matrix, quarter_cylinder, tour_cost
 from leafnbv.planner.visibility import Frustum, HPRVisibility
 from leafnbv.scenarios.config.offline import OfflineScenario
-from leafnbv.scenarios.model_sources.model import (UNKNOWN_LEAF_TOLERANCE, MatchSettings, PlannerModel, leaf_ids,
+from leafnbv.scenarios.model_sources.model import (UNKNOWN_LEAF_TOLERANCE, MatchSettings, PlannerBelief, leaf_ids,
                                               load_prior, prior_source)
 from leafnbv.sim.plant.cloud import PlantCloud, planner_model_of
 
@@ -90,14 +90,14 @@ def _plan_observed(side: PlannerSide, s: OfflineScenario, truth_model: PlantClou
         return [vis.visible(v) for v in views]
 
     match = MatchSettings(UNKNOWN_LEAF_TOLERANCE, s.planner.prior_match_radius, s.plants.voxel)
-    belief = PlannerModel("observed", side.model, side.cands.views, predict, match)
+    belief = PlannerBelief("observed", side.model, side.cands.views, predict, match)
     ids = leaf_ids(truth_model)
     policy = make_policy(method, s.planner.window, s.planner.scoring)
     return plan_on_belief(belief, side.cands, budget, distance_matrix(side.cands.positions), policy,
                           lambda v: (truth_model.points[side.seen[v]], ids[side.seen[v]]))
 
 
-def plan_on_belief(belief: PlannerModel, cands: CandidateSet, budget: float, dist: np.ndarray, policy: Policy,
+def plan_on_belief(belief: PlannerBelief, cands: CandidateSet, budget: float, dist: np.ndarray, policy: Policy,
                    sees: Callable[[int], tuple[np.ndarray, np.ndarray]],
                    blocked: frozenset[int] = frozenset()) -> tuple[tuple[int, ...], float]:
     """``(sequence, tour_length)``: ``policy`` run offline on a belief that takes in what each view saw.
@@ -105,7 +105,7 @@ def plan_on_belief(belief: PlannerModel, cands: CandidateSet, budget: float, dis
     The tour loop (:func:`~leafnbv.planner.tour.run_tour`) with cost and charge ``dist`` ((M, M) float64 metres
     between ``cands``, Euclidean or routed) and, as observation, ``sees(v)``: the (K, 3) metres world points view
     ``v`` sees of the true plant and their (K,) int64 leaf instance ids (-1: not a leaf), which
-    :meth:`PlannerModel.observe` matches to the model (an ``observed`` belief is rebuilt and predicted again).
+    :meth:`PlannerBelief.observe` matches to the model (an ``observed`` belief is rebuilt and predicted again).
     No view in ``blocked`` is chosen.
     """
     visited: list[int] = []

@@ -6,7 +6,7 @@ import pytest
 from leafnbv.planner.views import CylinderParams, quarter_cylinder
 from leafnbv.scenarios.config import ConfigError, load_scenario
 from leafnbv.scenarios.config.mission import parse_grid
-from leafnbv.scenarios.model_sources.model import MatchSettings, PlannerModel, leaf_ids, prior_source
+from leafnbv.scenarios.model_sources.model import MatchSettings, PlannerBelief, leaf_ids, prior_source
 from leafnbv.sim.plant.cloud import EMERGENT_LEAF, LEAF, STEM, PlantCloud
 
 
@@ -29,10 +29,10 @@ def _cands():
     return quarter_cylinder(np.array([0, 0, 0.0]), np.array([0.1, 0.05, 0.3]), CylinderParams(n_columns=1, n_rows=2))
 
 
-def _belief(source: str) -> PlannerModel:
+def _belief(source: str) -> PlannerBelief:
     """A belief whose (stand-in) visibility model sees every leaf point from each of two views."""
     predict = lambda model, views: [np.flatnonzero(model.leaf_index >= 0) for _ in views]  # noqa: E731
-    return PlannerModel(source, _prior(), _cands().views, predict, MatchSettings(0.004, 0.015, 0.0))
+    return PlannerBelief(source, _prior(), _cands().views, predict, MatchSettings(0.004, 0.015, 0.0))
 
 
 def test_leaf_ids_share_one_space_for_emergent_and_unfolded_leaves():
