@@ -15,6 +15,11 @@
    collision or other flight failure ends the mission with its status,
    keeping what was observed.
 
+Steps 1-5 are the one tour loop (:func:`~leafnbv.planner.tour.run_tour`) with
+the :class:`Mission`'s :meth:`~Mission.go` (fly, charged by the flight),
+:meth:`~Mission.observe` (capture, budget check) and
+:meth:`~Mission.budget_left` as its parts.
+
 The mission starts landed on the home pad beside the plant and takes off to
 s1; take-off and landing are reported apart from the tour and charged only
 if the scenario says so (``[pad] charge``).
