@@ -157,8 +157,8 @@ def fly_route(a) -> dict:
 
 
 def run(a) -> dict:
+    from leafnbv.scenarios.cli.dispatch import run_scenario
     from leafnbv.scenarios.mission.outputs import written_outputs
-    from leafnbv.scenarios.mission.run import run_scenario
 
     out = Path(a.out or f"runs/{Path(a.scenario).stem}")
     writable((out, "--out", True))

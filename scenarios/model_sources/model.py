@@ -48,8 +48,9 @@ from scipy.spatial import cKDTree
 
 from leafnbv.planner.policies import PlanningProblem
 from leafnbv.planner.state import ObservationState
+from leafnbv.scenarios.config.plants import load_cloud
 from leafnbv.scenarios.config.schema import ConfigError
-from leafnbv.sim.plant.cloud import LEAF, LEAF_CLASSES, PLANT_CLASSES, PlantCloud
+from leafnbv.sim.plant.cloud import LEAF, LEAF_CLASSES, PlantCloud
 
 UNKNOWN_LEAF_TOLERANCE = 0.004
 """Metres: offline, where no camera section gives a match tolerance, the closed loop's default."""
@@ -120,17 +121,9 @@ def _dataset_sibling(path: Path, age: int) -> Path:
 
 def load_prior(source: dict, scene: PlantCloud) -> tuple[PlantCloud, dict]:
     """The prior cloud of :func:`prior_source`, placed in ``scene``'s frame, and what to report about it."""
-    if "file" in source:
-        from leafnbv.sim.plant.io import read_plant
-
-        cloud = read_plant(source["file"])
-        info = {"prior": cloud.name, "prior_source": source["file"], "prior_age": source["age"]}
-    else:
-        from leafnbv.sim.plant.generator import GenParams, generate_plant
-
-        cloud = generate_plant(source["cultivar"], source["stage"], source["seed"],
-                               GenParams(setting=source["setting"])).cloud
-        info = {"prior": cloud.name, "prior_source": cloud.source, "prior_age": source["age"]}
+    cloud = load_cloud(source)
+    info = {"prior": cloud.name, "prior_source": source["file"] if "file" in source else cloud.source,
+            "prior_age": source["age"]}
     info["registration"] = {"method": "none"}
     if source["registration"] == "icp":
         from leafnbv.sim.plant.registration import register_scans
@@ -155,7 +148,7 @@ class MatchSettings:
     """Metres: the observed points' grid in an ``observed`` model (the planner's model voxel; 0 keeps them)."""
 
 
-class PlannerModel:
+class PlannerBelief:
     """The planner's belief about the plant: its model, what of it has been observed, what each candidate shows.
 
     Attributes:
@@ -270,8 +263,3 @@ def _nearest(tree: cKDTree, pts: np.ndarray, tolerance: float) -> np.ndarray:
     d, i = tree.query(pts, k=1, distance_upper_bound=tolerance)
     return np.unique(i[np.isfinite(d)]).astype(np.int64)
 
-
-def planner_model_of(cloud: PlantCloud, voxel: float) -> PlantCloud:
-    """The cloud the planner works on: plant classes only, voxel-downsampled (0: every point)."""
-    cloud = cloud.crop_classes(PLANT_CLASSES)
-    return cloud.voxel_downsample(voxel) if voxel else cloud

@@ -213,7 +213,7 @@ def test_a_damaged_route_cache_entry_is_one_warning_and_rebuilt(tmp_path, monkey
     from leafnbv.cachefile import CacheWarning
     from leafnbv.scenarios.config import load_scenario
     from leafnbv.scenarios.mission.geometry import mission_geometry
-    from leafnbv.scenarios.mission.run import load_cloud
+    from leafnbv.scenarios.config.plants import load_cloud
 
     monkeypatch.setenv("LEAFNBV_CACHE", str(tmp_path))
     _, s = load_scenario(SCENARIOS_DIR / "demo.toml", ['plant.file=""', "plant.stage=1", "views.n_rows=3",

@@ -9,7 +9,7 @@ from leafnbv.errors import LeafnbvError
 from leafnbv.scenarios.cli.main import main
 from leafnbv.scenarios.config import ConfigError, load_scenario
 from leafnbv.scenarios.mission.compare import compare
-from leafnbv.scenarios.mission.run import run_scenario
+from leafnbv.scenarios.cli.dispatch import run_scenario
 
 PRESETS = sorted(SCENARIOS_DIR.glob("*.toml"))
 DEMO = SCENARIOS_DIR / "demo.toml"
@@ -197,7 +197,7 @@ def test_a_charged_take_off_that_fits_the_budget_is_not_refused():
     from leafnbv.planner.views import budgets
     from leafnbv.scenarios.mission.affordable import BudgetError, check_first_view
     from leafnbv.scenarios.mission.geometry import mission_geometry
-    from leafnbv.scenarios.mission.run import load_cloud
+    from leafnbv.scenarios.config.plants import load_cloud
 
     _, s = load_scenario(DEMO, REDUCED["mission"] + ["pad.charge=true"])
     geo = mission_geometry(s, load_cloud(s.plant))
