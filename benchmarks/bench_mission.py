@@ -92,6 +92,14 @@ def main() -> None:
             core = tm["planning"] + tm["flying"] + tm["rendering"]
             print(f"demo mission, {label}: {wall:.1f} s wall ({_parts(tm)}); plan + fly + render {core:.1f} s, "
                   f"wall / that {wall / core:.2f}; {s['n_views']} views, status {s['status']}")
+        # the same mission on the generated plant of the demo's cultivar and stage: its world is built on the
+        # surfaces the generator sampled (no Poisson), so its cold start shows what meshing a scan costs
+        os.environ["LEAFNBV_CACHE"] = tempfile.mkdtemp(dir=cache)
+        t = time.perf_counter()
+        g = run_scenario("demo", ['plant.file=""'], out=Path(out) / "generated", progress=False)
+        print(f"demo mission on its generated plant, cold cache: {time.perf_counter() - t:.1f} s wall "
+              f"({_parts(g['timings_s'])}); {g['n_views']} views, status {g['status']}")
+        os.environ["LEAFNBV_CACHE"] = cache
         size = (Path(out) / "mission.rrd").stat().st_size
         print(f"mission.rrd: {size / 1e6:.2f} MB for {s['n_views']} views = {size / s['n_views'] / 1e3:.1f} kB "
               f"({size / s['n_views']:.0f} bytes) per view; written in {tm['logging']:.2f} s "
