@@ -312,8 +312,8 @@ def test_guided_setpoints_fly_the_vehicle_and_telemetry_reports_it():
                 if m is not None:
                     heard = np.array([m.x, m.y, m.z])
                     at_rest = np.linalg.norm([m.vx, m.vy, m.vz]) < 0.01
-                    if at_rest and np.linalg.norm(ned_to_enu(heard) - goal) < 0.002:
-                        break
+                    if at_rest and np.linalg.norm(ned_to_enu(heard) - goal) < 0.005:  # what is asserted below
+                        break  # (waiting for 2 mm ran to the 30 s deadline when the body settled 2-5 mm off)
         finally:
             lk.close()  # joins the vehicle thread: the body is read only after it stopped flying
         reached = body.state().position
