@@ -135,7 +135,8 @@ def test_status_and_report_read_a_store_in_a_read_only_folder(tmp_path, sweep_fi
 def test_a_truncated_mesh_cache_entry_is_one_warning_and_rebuilt(tmp_path, monkeypatch, capsys):
     """Regression (issue 22, item 10): a truncated cache entry gave BadZipFile on every rerun."""
     monkeypatch.setenv("LEAFNBV_CACHE", str(tmp_path / "cache"))
-    f = write_xyz(generate_plant("B", 1, 0).cloud.voxel_downsample(0.006), tmp_path / "p.xyz")
+    cloud = generate_plant("B", 1, 0).cloud.voxel_downsample(0.006)
+    f = write_xyz(cloud.subset(np.isin(cloud.leaf_index, [0, 1])), tmp_path / "p.xyz")  # two leaves: two meshes
     assert main(["--json", "plant", "mesh", str(f), "-o", str(tmp_path / "m1")]) == 0
     entries = sorted((tmp_path / "cache" / "meshes").glob("*.npz"))
     entries[0].write_bytes(entries[0].read_bytes()[:100])
