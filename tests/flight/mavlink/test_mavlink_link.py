@@ -20,6 +20,7 @@ from leafnbv.flight.mavlink.mission import (CMD_IMAGE_START_CAPTURE, CMD_NAV_LAN
 from leafnbv.flight.mavlink.vehicle import SimVehicle  # noqa: E402
 from leafnbv.flight.trajectory import Limits, Waypoint  # noqa: E402
 from leafnbv.scenarios.mavlink.dry_run import free_udp_port  # noqa: E402
+from waiting import wait_until  # noqa: E402
 
 
 def test_enu_ned_and_headings():
@@ -152,7 +153,7 @@ def test_vehicle_that_stops_answering_mid_upload():
             if m.get_type() == "MISSION_ITEM_INT":
                 seen["n"] += 1
                 if seen["n"] > 5:  # after five items the vehicle goes silent: it reads and sends nothing
-                    lk.vehicle.poll = lambda timeout=0.0: time.sleep(timeout)
+                    lk.vehicle.poll = lambda timeout=0.0: time.sleep(timeout)  # the vehicle's own wait, idle
                     return
             real(m)
 
@@ -198,10 +199,7 @@ def test_ground_station_that_goes_silent_mid_upload_is_cancelled():
         gaps = np.diff([r[0] for r in stalled])
         assert np.all(gaps > 0.2) and np.all(gaps < 1.0)
         assert all(r[2:] == (255, 190) for r in requests)
-        time.sleep(0.3)
-        while gcs.recv_match(type="STATUSTEXT", blocking=False) is not None or False:
-            pass
-        assert any("timed out" in t for _, t in lk.vehicle.statustexts)
+        wait_until(lambda: any("timed out" in t for _, t in lk.vehicle.statustexts), 10, "the vehicle's STATUSTEXT")
         assert len(lk.vehicle.mission) == len(first)
         lk.link.upload(items)
         assert len(lk.vehicle.mission) == 60
@@ -274,9 +272,7 @@ def test_setpoint_stream_reaches_the_vehicle():
         lk.link.arm(True)
         leg = plan_leg(Waypoint(np.array([0.0, 0.0, 0.5]), 0.0), Waypoint(np.array([0.3, 0.2, 0.6]), np.pi / 2))
         n = lk.link.stream_reference([leg], rate_hz=20)
-        deadline = time.monotonic() + 5
-        while lk.vehicle.setpoints_received < n and time.monotonic() < deadline:
-            time.sleep(0.05)
+        wait_until(lambda: lk.vehicle.setpoints_received >= n, 5, f"{n} setpoints received")
     finally:
         lk.close()
     assert n == int(leg.duration * 20) + 2 and lk.vehicle.setpoints_received == n  # 20 Hz samples + the end
@@ -303,17 +299,22 @@ def test_guided_setpoints_fly_the_vehicle_and_telemetry_reports_it():
             lk.link.arm(True)
             leg = plan_leg(Waypoint(start, 0.0), Waypoint(goal, np.pi / 2))
             n = lk.link.stream_reference([leg], rate_hz=20)
-            heard, deadline = None, time.monotonic() + 30
             v = lk.vehicle
-            while time.monotonic() < deadline and not (v.setpoints_received == n and v.guided_target is None):
-                time.sleep(0.01)  # until the vehicle has taken the last setpoint (the leg's end) as its target
-            while time.monotonic() < deadline:
+            wait_until(lambda: v.setpoints_received == n and v.guided_target is None, 30,
+                       "the last setpoint (the leg's end) taken as the target")
+
+            last = {}
+
+            def at_rest_at_the_goal():
                 m = lk.gcs.recv_match(type="LOCAL_POSITION_NED", blocking=True, timeout=0.2)
-                if m is not None:
-                    heard = np.array([m.x, m.y, m.z])
-                    at_rest = np.linalg.norm([m.vx, m.vy, m.vz]) < 0.01
-                    if at_rest and np.linalg.norm(ned_to_enu(heard) - goal) < 0.005:  # what is asserted below
-                        break  # (waiting for 2 mm ran to the 30 s deadline when the body settled 2-5 mm off)
+                if m is None:
+                    return False
+                last["heard"] = np.array([m.x, m.y, m.z])
+                at_rest = np.linalg.norm([m.vx, m.vy, m.vz]) < 0.01
+                return at_rest and np.linalg.norm(ned_to_enu(last["heard"]) - goal) < 0.005
+
+            wait_until(at_rest_at_the_goal, 30, "LOCAL_POSITION_NED at rest at the goal", poll=0.0)
+            heard = last["heard"]
         finally:
             lk.close()  # joins the vehicle thread: the body is read only after it stopped flying
         reached = body.state().position
@@ -330,16 +331,17 @@ def _closed_tcp_port() -> int:
         return s.getsockname()[1]
 
 
-def test_a_refused_tcp_connection_says_so_at_once_and_quietly(capfd):
+def test_a_refused_tcp_connection_says_so_at_once_and_quietly(capfd, monkeypatch):
     """Regression (issue 22, item 15): a TCP vehicle that is not there came out as 'no HEARTBEAT' (after
     pymavlink's own retries, printed to standard output)."""
     from leafnbv.flight.mavlink.link import MavlinkConnectError, open_connection
 
     port = _closed_tcp_port()
-    t = time.perf_counter()
+    naps = []
+    monkeypatch.setattr(time, "sleep", naps.append)  # pymavlink sleeps between its connect retries
     with pytest.raises(MavlinkConnectError, match=rf"cannot connect to tcp:127.0.0.1:{port}: connection refused"):
         open_connection(f"tcp:127.0.0.1:{port}", 255, 190)
-    assert time.perf_counter() - t < 1.0  # one attempt, no retry sleeps
+    assert naps == []  # one attempt, no retry sleeps
     assert "sleeping" not in capfd.readouterr().out
 
 

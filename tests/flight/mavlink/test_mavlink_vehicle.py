@@ -7,7 +7,6 @@ world with only a ground plane.  Every test checks what the body did, not only w
 import dataclasses
 import os
 import threading
-import time
 
 import numpy as np
 import pytest
@@ -24,6 +23,7 @@ from leafnbv.flight.mavlink.vehicle import SimVehicle, VehicleParams  # noqa: E4
 from leafnbv.flight.route_plan import limits_of  # noqa: E402
 from leafnbv.flight.trajectory import Waypoint  # noqa: E402
 from leafnbv.scenarios.mavlink.dry_run import free_udp_port  # noqa: E402
+from waiting import wait_until  # noqa: E402
 
 mav = mavutil.mavlink
 ORIGIN = Home(52.0, -0.5, 20.0)
@@ -58,20 +58,19 @@ class Rig:
         self.link.wait_heartbeat(10)
 
     def wait(self, cond, timeout=30.0, what="condition"):
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            if cond():
-                return
-            time.sleep(0.02)
-        raise AssertionError(f"{what} not within {timeout} s; statustexts {self.v.statustexts[-6:]}")
+        wait_until(cond, timeout, what, detail=lambda: f"; statustexts {self.v.statustexts[-6:]}")
+
+    def wait_vehicle_time(self, seconds: float, what: str = "vehicle time"):
+        """Until the vehicle's own clock has run ``seconds`` on: a loaded machine slows it, never skips it."""
+        t0 = self.v.t
+        self.wait(lambda: self.v.t >= t0 + seconds, what=f"{seconds:g} s of {what}")
 
     def wait_msg(self, kind, cond=lambda m: True, timeout=5.0):
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
+        def heard():
             m = self.gcs.recv_match(type=kind, blocking=True, timeout=0.1)
-            if m is not None and cond(m):
-                return m
-        raise AssertionError(f"no {kind} within {timeout} s")
+            return m if m is not None and cond(m) else None
+
+        return wait_until(heard, timeout, f"a {kind}", poll=0.0)
 
     def position(self):
         return self.body.state().position
@@ -188,11 +187,10 @@ def test_takeoff_brake_land_and_rtl_as_commands(rig):
     r.wait(lambda: r.position()[0] > 0.15, what="moving")
     r.link.set_mode("BRAKE")  # mid-leg: the leg stops, the vehicle brakes and holds
     r.wait(lambda: not r.v.pilot.need_brake and r.v.pilot.phase is None, what="braked")
-    t_braked = r.v.t  # from here on the vehicle's own clock: a loaded machine slows it, never skips it
-    r.wait(lambda: r.v.t >= t_braked + 0.2, what="0.2 s of vehicle time")
+    r.wait_vehicle_time(0.2, "braked vehicle time")
     stopped = r.position()
     assert 0.15 < stopped[0] < 0.5  # stopped short of the reposition target (0.6 m)
-    r.wait(lambda: r.v.t >= t_braked + 0.5, what="0.5 s of vehicle time")
+    r.wait_vehicle_time(0.3, "braked vehicle time")
     assert np.linalg.norm(r.position() - stopped) < 0.005  # and holds there
     r.link.command(mav.MAV_CMD_NAV_RETURN_TO_LAUNCH)
     r.wait(lambda: r.v.landed and not r.v.armed, what="RTL landed")
@@ -224,7 +222,7 @@ def test_mission_start_command_and_pause_continue(rig):
     assert r.v.behaviour == Behaviour.HOLD
     r.wait(lambda: np.linalg.norm(r.body.state().velocity) < 0.01, what="paused")
     here, seq = r.position(), r.v.current
-    time.sleep(0.3)
+    r.wait_vehicle_time(0.3, "paused vehicle time")
     assert np.linalg.norm(r.position() - here) < 0.005 and r.v.current == seq
     r.link.command(mav.MAV_CMD_DO_PAUSE_CONTINUE, 1)
     r.wait(lambda: r.v.status == "COMPLETED", what="mission complete")
@@ -332,16 +330,25 @@ def test_streams_follow_set_message_interval(rig):
     r = rig()
     r.link.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, 33, 50_000)  # GLOBAL_POSITION_INT at 20 Hz
     r.link.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, 30, -1)  # no ATTITUDE
-    time.sleep(0.2)
+    r.wait_vehicle_time(0.2)  # the new intervals in force
     while r.gcs.recv_match(blocking=False) is not None:
         pass
-    counts, t0 = {}, time.monotonic()
-    while time.monotonic() - t0 < 2.0:
+    # 2 s of the vehicle's clock (GLOBAL_POSITION_INT.time_boot_ms), which the streams are scheduled on
+    counts, clock = {}, {}  # clock: time_boot_ms of the first and the last GLOBAL_POSITION_INT heard
+
+    def two_seconds_heard():
         m = r.gcs.recv_match(blocking=True, timeout=0.05)
         if m is not None:
-            counts[m.get_type()] = counts.get(m.get_type(), 0) + 1
-    # 40 and 4 expected in 2 s (room below for a loaded machine); the default would give 20
-    assert 26 <= counts.get("GLOBAL_POSITION_INT", 0) <= 50 and counts.get("ATTITUDE", 0) == 0
+            if m.get_type() == "GLOBAL_POSITION_INT":
+                clock.setdefault("first", m.time_boot_ms)
+                clock["last"] = m.time_boot_ms
+            if clock:
+                counts[m.get_type()] = counts.get(m.get_type(), 0) + 1
+        return bool(clock) and clock["last"] - clock["first"] >= 2000
+
+    wait_until(two_seconds_heard, 60, "2 s of vehicle time")
+    # 41 and 4-5 expected from 0 to 2 s inclusive; the default would give 21
+    assert 38 <= counts.get("GLOBAL_POSITION_INT", 0) <= 43 and counts.get("ATTITUDE", 0) == 0
     assert 1 <= counts.get("HEARTBEAT", 0) <= 3 and counts.get("SYS_STATUS", 0) >= 3
     assert counts.get("EXTENDED_SYS_STATE", 0) >= 3 and counts.get("MISSION_CURRENT", 0) >= 3
     with pytest.raises(MavlinkRejected, match="UNSUPPORTED"):
@@ -369,7 +376,7 @@ def test_never_dies_on_bad_input(rig):
     r.link.arm()
     g.set_position_target_global_int_send(0, 1, 1, 6, 0, 2**31 - 1, 0, nan, 0, 0, 0, 0, 0, 0, nan, 0)
     g.set_position_target_local_ned_send(0, 1, 1, 1, 0, 50.0, 0, -0.3, 0, 0, 0, 0, 0, 0, 0, 0)  # outside the fence
-    time.sleep(0.3)
+    r.wait(lambda: any("geofence" in t for _, t in r.v.statustexts), what="the last setpoint refused")
     assert r.thread.is_alive() and not r.v.crashed and r.v.landed
     r.link.arm(False)
     assert len(r.link.download()) == len(r.v.mission)  # still serving

@@ -7,7 +7,6 @@ import signal
 import socket
 import subprocess
 import sys
-import time
 
 import pytest
 
@@ -16,6 +15,7 @@ from pymavlink import mavutil  # noqa: E402
 
 from leafnbv.flight.mavlink.link import GroundLink, LinkParams, open_connection  # noqa: E402
 from leafnbv.scenarios.mavlink.dry_run import dry_run, free_udp_port  # noqa: E402
+from waiting import wait_until  # noqa: E402
 
 pytestmark = [pytest.mark.interop, pytest.mark.slow]  # real ground stations / processes
 
@@ -52,31 +52,33 @@ def test_serve_on_tcpin_streams_telemetry_and_stops_cleanly_on_ctrl_c(tmp_path):
     p = _serve(out, f"tcpin:127.0.0.1:{port}", "--flavour", "px4")
     conn = None
     try:
-        end = time.monotonic() + 120
-        while conn is None:  # the process plans the scan and builds its world first
+        def listening():  # the process plans the scan and builds its world first
             assert p.poll() is None, p.stdout.read()
             try:
-                conn = mavutil.mavlink_connection(f"tcp:127.0.0.1:{port}", source_system=255, source_component=190)
+                return mavutil.mavlink_connection(f"tcp:127.0.0.1:{port}", source_system=255, source_component=190)
             except OSError:
-                assert time.monotonic() < end, "serve never listened"
-                time.sleep(0.5)
+                return None
+
+        conn = wait_until(listening, 120, "serve listening", poll=0.5)
         g = GroundLink(conn, 1, 1, LinkParams(timeout=1.0))
         hb = g.wait_heartbeat(30)
         assert hb.autopilot == mavutil.mavlink.MAV_AUTOPILOT_PX4 and g.flavour.name == "px4"
         # 4 s of the vehicle's own clock (GLOBAL_POSITION_INT.time_boot_ms), not of ours: the streams are
         # scheduled on vehicle time, so the counts hold however loaded this machine is
-        counts, t_start, t_now, end = {}, None, None, time.monotonic() + 120  # the deadline only ends a hang
-        while t_now is None or t_now - t_start < 4000:
-            assert time.monotonic() < end, f"4 s of vehicle time never went by: {counts}"
+        counts, clock = {}, {}  # clock: time_boot_ms of the first and the last GLOBAL_POSITION_INT heard
+
+        def four_seconds_heard():
             m = conn.recv_match(blocking=True, timeout=0.5)
-            if m is None or m.get_srcSystem() != 1:
-                continue
-            if m.get_type() == "GLOBAL_POSITION_INT":
-                t_start = m.time_boot_ms if t_start is None else t_start
-                t_now = m.time_boot_ms
-            if t_start is not None:
-                counts[m.get_type()] = counts.get(m.get_type(), 0) + 1
-        assert 2 <= counts.get("HEARTBEAT", 0) <= 6, counts  # 1 Hz of wall time (as ground stations judge it)
+            if m is not None and m.get_srcSystem() == 1:
+                if m.get_type() == "GLOBAL_POSITION_INT":
+                    clock.setdefault("first", m.time_boot_ms)
+                    clock["last"] = m.time_boot_ms
+                if clock:
+                    counts[m.get_type()] = counts.get(m.get_type(), 0) + 1
+            return bool(clock) and clock["last"] - clock["first"] >= 4000
+
+        wait_until(four_seconds_heard, 120, "4 s of vehicle time", poll=0.0, detail=lambda: f": {counts}")
+        assert 2 <= counts.get("HEARTBEAT", 0) <= 6, counts  # 1 Hz on the ground station's clock, as it judges
         for kind in ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "ATTITUDE"):  # 10 Hz: 41 from 0 to 4 s inclusive
             assert 38 <= counts.get(kind, 0) <= 43, (kind, counts)
         for kind in ("SYS_STATUS", "EXTENDED_SYS_STATE", "MISSION_CURRENT", "GPS_RAW_INT"):  # 2 Hz
@@ -111,13 +113,11 @@ def test_ctrl_c_mid_flight_stops_at_once_and_writes_everything(tmp_path):
         g.wait_heartbeat(120)  # the process plans and builds its world first
         g.upload(read_wpl(out / "mission.waypoints"))
         start_mission(g)
-        end = time.monotonic() + 30
-        while time.monotonic() < end:
+        def climbing():  # through 8 cm
             m = conn.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=0.2)
-            if m is not None and m.relative_alt > 80:  # climbing through 8 cm
-                break
-        else:
-            raise AssertionError("the vehicle never took off")
+            return m is not None and m.relative_alt > 80
+
+        wait_until(climbing, 30, "the take-off", poll=0.0)
     finally:
         if conn is not None:
             conn.close()

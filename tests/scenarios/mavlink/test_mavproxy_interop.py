@@ -12,7 +12,6 @@ the vehicle's requests being addressed to 255/0.
 import subprocess
 import sys
 import threading
-import time
 from pathlib import Path
 
 import pytest
@@ -20,6 +19,7 @@ import pytest
 pytest.importorskip("MAVProxy", reason="MAVProxy is installed by `make test` (pip install --no-deps mavproxy pyserial)")
 
 from leafnbv.flight.mavlink.mission import read_wpl  # noqa: E402
+from waiting import wait_until  # noqa: E402
 
 pytestmark = [pytest.mark.interop, pytest.mark.slow]  # real ground stations / processes
 
@@ -43,12 +43,8 @@ class MAVProxy:
         self.p.stdin.flush()
 
     def wait_for(self, text: str, timeout: float) -> None:
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            if any(text in line for line in self.lines):
-                return
-            time.sleep(0.1)
-        raise AssertionError(f"MAVProxy did not print {text!r} within {timeout:.0f} s; last lines: {self.lines[-15:]}")
+        wait_until(lambda: any(text in line for line in self.lines), timeout, f"MAVProxy printing {text!r}",
+                   poll=0.1, detail=lambda: f"; last lines: {self.lines[-15:]}")
 
     def close(self):
         try:

@@ -8,7 +8,6 @@ issue 12: every reply used to go to 255/0, so MAVSDK timed out on its first uplo
 import dataclasses
 import math
 import threading
-import time
 
 import numpy as np
 import pytest
@@ -20,6 +19,7 @@ from mavsdk.plugins.mission_raw.mission_raw import MissionRaw  # noqa: E402
 from mavsdk.plugins.telemetry.telemetry import LandedState, Telemetry  # noqa: E402
 
 from leafnbv.flight.mavlink.mission import MissionItem as OurItem, read_wpl  # noqa: E402
+from waiting import wait_until  # noqa: E402
 
 pytestmark = [pytest.mark.interop, pytest.mark.slow]  # real ground stations / processes
 
@@ -51,12 +51,7 @@ class Client:
         self.telemetry, self.action = Telemetry(self.system), Action(self.system)
 
     def wait(self, cond, timeout: float, what: str):
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            if cond():
-                return
-            time.sleep(0.1)
-        raise AssertionError(f"{what}: not within {timeout:.0f} s")
+        wait_until(cond, timeout, what, poll=0.1)
 
     def fly(self, plugin, vehicle, timeout: float = 150.0):
         """Arm, start the uploaded mission, follow it to the landing (disarmed, on the ground)."""
@@ -227,19 +222,24 @@ class Px4StyleVehicle:
         self.items, self.modes, self.armed = [], [], []
         self.mission.subscribe_incoming_mission(lambda r, plan, *_: self.items.__setitem__(slice(None), plan.mission_items))
         self.action.subscribe_arm_disarm(lambda r, a, *_: self.armed.append(a.arm))
-        self.action.subscribe_flight_mode_change(lambda r, fm, *_: self.modes.append(fm))
         self._mission_mode = FlightMode.MISSION
-        self._stop = threading.Event()
+        self._in_mission, self._stop = threading.Event(), threading.Event()
+        self.action.subscribe_flight_mode_change(lambda r, fm, *_: self._mode(fm))
         self.thread = threading.Thread(target=self._execute, daemon=True)
         self.thread.start()
 
+    def _mode(self, mode):
+        self.modes.append(mode)
+        if mode == self._mission_mode:
+            self._in_mission.set()
+
     def _execute(self):
-        while not self._stop.is_set() and self._mission_mode not in self.modes:
-            time.sleep(0.02)
-        for _ in range(len(self.items)):
+        while not self._in_mission.wait(1.0):  # the ground side switches to MISSION (or the test ends)
             if self._stop.is_set():
                 return
-            time.sleep(0.05)
+        for _ in range(len(self.items)):
+            if self._stop.wait(0.05):  # each item "flown" in 50 ms; a close ends it at once
+                return
             self.mission.set_current_item_complete()
         self.action.set_armed_state(False)  # landed
 

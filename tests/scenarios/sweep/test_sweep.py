@@ -7,7 +7,6 @@ import signal
 import sqlite3
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -17,6 +16,7 @@ from leafnbv.scenarios.sweep.executors import ExecutorError, ProcessPool, make_e
 from leafnbv.scenarios.sweep.driver import run_sweep, sweep_report, sweep_status
 from leafnbv.scenarios.sweep.spec import load_sweep
 from leafnbv.scenarios.sweep.store import Outcome, ResultStore, StoreError
+from waiting import wait_until
 
 
 def strip_timings(result: dict) -> dict:
@@ -154,20 +154,16 @@ def _sweep_process(spec, out, cache, workers=1):
                             stderr=subprocess.PIPE, text=True, preexec_fn=_default_sigint)
 
 
-def _left_running(out, grace=2.0) -> list[int]:
-    """Pids whose command line names ``out`` (the driver's pool workers share it), after ``grace`` s."""
-    end = time.monotonic() + grace
-    while True:
-        pids = []
-        for d in Path("/proc").glob("[0-9]*"):
-            try:
-                if str(out).encode() in (d / "cmdline").read_bytes():
-                    pids.append(int(d.name))
-            except OSError:
-                continue
-        if not pids or time.monotonic() > end:
-            return pids
-        time.sleep(0.1)
+def _running(out) -> list[int]:
+    """Pids whose command line names ``out`` (the driver's pool workers share it)."""
+    pids = []
+    for d in Path("/proc").glob("[0-9]*"):
+        try:
+            if str(out).encode() in (d / "cmdline").read_bytes():
+                pids.append(int(d.name))
+        except OSError:
+            continue
+    return pids
 
 
 def _done_in(out) -> int:
@@ -189,9 +185,7 @@ def test_a_stopped_sweep_resumes_without_losing_or_redoing(tmp_path, sig, worker
     spec = sweep_file(stages="[1, 2, 3, 4]", voxel=0.003)
     out, cache = tmp_path / "out", tmp_path / "cache"  # a cold cache: the runs take long enough to stop mid-way
     proc = _sweep_process(spec, out, cache, workers)
-    end = time.monotonic() + 120
-    while _done_in(out) < 3 and proc.poll() is None and time.monotonic() < end:
-        time.sleep(0.02)
+    wait_until(lambda: _done_in(out) >= 3 or proc.poll() is not None, 120, "three runs done")
     done_at_signal = _done_in(out)
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=60)  # the timeout only ends a hang; promptness is counted below
@@ -202,7 +196,8 @@ def test_a_stopped_sweep_resumes_without_losing_or_redoing(tmp_path, sig, worker
     assert 3 <= len(before) < 16, "the sweep was not stopped mid-way"
     # stopped promptly: no run was started after the signal, only those in flight could still finish
     assert len(before) <= done_at_signal + workers, (done_at_signal, len(before))
-    assert _left_running(out) == [], "the stopped sweep left worker processes running"
+    wait_until(lambda: not _running(out), 10, "the stopped sweep's worker processes gone",
+               poll=0.1, detail=lambda: f": still running {_running(out)}")
     assert sweep_status(spec, out)["pending"] == 16 - len(before)
     proc = _sweep_process(spec, out, cache)  # the same command resumes (regression: orphans held the lock)
     _, err = proc.communicate(timeout=300)
