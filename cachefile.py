@@ -41,5 +41,8 @@ def read_entry(path: str | Path, read: Callable[[Path], T]) -> T | None:
     except DAMAGE as exc:
         warnings.warn(CacheWarning(f"damaged cache entry {path} ({type(exc).__name__}: {exc}): discarded, "
                                    f"rebuilding it"), stacklevel=2)
-        path.unlink(missing_ok=True)
+        try:
+            path.unlink(missing_ok=True)
+        except OSError:  # a read-only cache: the entry stays, and is read around again next time
+            pass
         return None

@@ -16,6 +16,8 @@ from typing import Protocol
 
 import numpy as np
 
+from leafnbv.atomicio import atomic_path
+from leafnbv.cachefile import read_entry
 from leafnbv.planner.hpr import PAPER_RADIUS, VisibilityError, hpr_visible
 from leafnbv.planner.views import View
 
@@ -95,18 +97,12 @@ class CachedVisibility:
             return hit
         path = self.cache_dir / f"{key}.npy" if self.cache_dir else None
         if path is not None:
-            from leafnbv.cachefile import read_entry
-
             hit = read_entry(path, lambda p: np.load(p, allow_pickle=False).astype(np.int64))
         if hit is None:
             hit = np.asarray(self.compute(view), np.int64)
             if path is not None:
-                from tempfile import NamedTemporaryFile
-
-                path.parent.mkdir(parents=True, exist_ok=True)
-                with NamedTemporaryFile(dir=path.parent, suffix=".npy", delete=False) as tmp:
-                    np.save(tmp, hit, allow_pickle=False)
-                os.replace(tmp.name, path)
+                with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+                    np.save(fh, hit, allow_pickle=False)
         hit.setflags(write=False)
         self._memo[key] = hit
         return hit

@@ -1,9 +1,9 @@
 """pybullet without its "pybullet build time: ..." banner.
 
-pybullet's C module prints that line to standard error on its first ``connect``, where it breaks the
-progress bar that tqdm draws on the same stream.  :func:`connect` makes that call with file descriptor 2
-pointed at ``/dev/null`` (C's stdio flushed before it is restored), so the line goes nowhere; pybullet's
-errors on later calls still reach the terminal.
+pybullet's C module prints that line to standard error when it is imported, where it breaks the progress
+bar that tqdm draws on the same stream.  :func:`pybullet` imports it once with file descriptor 2 pointed at
+``/dev/null`` (C's stdio flushed before it is restored), so the line goes nowhere; everything pybullet
+prints later (its warnings and errors) still reaches the terminal.
 """
 
 from __future__ import annotations
@@ -41,10 +41,9 @@ def _c_stderr_silenced():
         os.close(devnull)
 
 
-def connect(mode_name: str = "DIRECT"):
-    """``(pybullet module, client id)`` of a new client in ``mode_name`` ("DIRECT" or "GUI"), quietly."""
-    with _c_stderr_silenced():
-        import pybullet as pb
-
-        client = pb.connect(getattr(pb, mode_name))
-    return pb, client
+def pybullet():
+    """The ``pybullet`` module, imported quietly the first time."""
+    if "pybullet" not in sys.modules:
+        with _c_stderr_silenced():
+            import pybullet  # noqa: F401
+    return sys.modules["pybullet"]

@@ -79,11 +79,11 @@ class SimWorld:
     """One pybullet client and the bodies in it.  Use as ``with SimWorld(...) as w:``."""
 
     def __init__(self, params: WorldParams = WorldParams()):
-        from leafnbv.sim.pybullet_quiet import connect
+        from leafnbv.sim.pybullet_quiet import pybullet
 
-        pb, self.client = connect("GUI" if params.gui else "DIRECT")
-        self.pb = pb
+        self.pb = pb = pybullet()
         self.params = params
+        self.client = pb.connect(pb.GUI if params.gui else pb.DIRECT)
         if self.client < 0:
             raise RuntimeError("pybullet could not connect" + (" a GUI (is there a display?)" if params.gui else ""))
         pb.setGravity(0, 0, -params.gravity, physicsClientId=self.client)

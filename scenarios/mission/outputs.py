@@ -108,12 +108,9 @@ def recall_of(points: np.ndarray, leaves: np.ndarray, tolerance: float) -> float
     than ``tolerance``: recall against all leaf points, seen from the candidates or not (None without leaves)."""
     if not len(leaves):
         return None
-    if not len(points):
-        return 0.0
-    from scipy.spatial import cKDTree
+    from leafnbv.scenarios.evaluation.metrics import f1_score
 
-    d, _ = cKDTree(points).query(leaves, k=1, distance_upper_bound=tolerance)
-    return float(np.count_nonzero(d < tolerance) / len(leaves))
+    return f1_score(points, leaves, tolerance).recall
 
 
 def _chord_tour(rec, views) -> float:
@@ -215,18 +212,16 @@ def _write_products(rec, out: Path) -> None:
             observed = np.isfinite(d)
         rec.surface = plant_surface_metrics(truth.points, truth.leaf_index, observed).to_dict()
     if s.output.meshes and len(cloud):
-        from leafnbv.sim.plant.mesh_cache import mesh_leaves
-        from leafnbv.sim.plant.meshing import MeshParams
+        from leafnbv.sim.plant.meshing import sheet_mesh
         from leafnbv.sim.plant.obj import write_obj
 
         # meshes for looking at (surface metrics use the paper's setting): the noisy reconstruction thinned to
         # 2 mm, about the sensor's error at the views' range, as a Delaunay sheet with no edge over 8 mm
         # (Poisson took ~0.3 s a leaf, most of a cold demo's output time)
-        ids = np.unique(cloud.instance_ids)
-        params = MeshParams(voxel=0.002, surface="sheet")
-        for k, m in zip(ids, mesh_leaves([cloud.points[cloud.instance_ids == k] for k in ids], params)):
-            if m.method != "none":
-                write_obj(out / "meshes" / f"leaf_{int(k):03d}.obj", m.vertices, m.triangles)
+        for k in np.unique(cloud.instance_ids):
+            v, f = sheet_mesh(cloud.points[cloud.instance_ids == k], voxel=0.002)
+            if len(f):
+                write_obj(out / "meshes" / f"leaf_{int(k):03d}.obj", v, f)
     if s.output.figure:
         from leafnbv.scenarios.viz.mission_png import figure
 

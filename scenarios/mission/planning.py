@@ -123,9 +123,8 @@ def truth_reference(s: MissionScenario, cloud: PlantCloud, world) -> tuple[np.nd
     from leafnbv.sim.renderer import WorldRenderer
 
     leaves = true_leaves(cloud)
-    plant = cloud.crop_classes(PLANT_CLASSES)
-    cands = quarter_cylinder(*plant.bounds(), s.views, ground_z=cloud.ground_z())
-    renderer = WorldRenderer(world, reference_camera(), f"{cloud.digest()} background={s.scene.background}")
+    cands = quarter_cylinder(*cloud.bounds(PLANT_CLASSES), s.views, ground_z=cloud.ground_z())
+    renderer = WorldRenderer(world, reference_camera(), cloud.digest())  # its key holds the world's bodies
     vis = RenderedVisibility(leaves.points, renderer, REFERENCE_TOLERANCE, plant_key=leaves.digest())
     seen = np.zeros(len(leaves), bool)
     for v in cands.views:

@@ -160,8 +160,6 @@ class MissionRecord:
     """The scenario charges take-off and landing to the budget too ([pad] charge)."""
     predicted_sets: tuple[np.ndarray, ...] = ()
     """Per candidate, the model points the planner's visibility model predicts (K_v,) int64."""
-    rendered_sets: tuple[np.ndarray, ...] = ()
-    """Per candidate, the model points the noise-free camera sees there (defines G)."""
     model_observed: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     """Model point indices matched by observations so far."""
     leaf_meshes: tuple = ()

@@ -167,8 +167,8 @@ def _log_capture(r, row, frame, order: int, fresh: _NewVoxels) -> None:
             rl.log_scalar(r, f"metrics/{name}", getattr(row, name))
 
 
-def log_mission(rec, path: Path | None, spawn: bool = False, every: int = 12) -> None:
-    """Write the recording of ``rec`` (a MissionRecord) to ``path`` (or spawn a viewer), with its blueprint.
+def log_mission(rec, path: Path, every: int = 12) -> None:
+    """Write the recording of ``rec`` (a MissionRecord) to ``path``, with its blueprint.
 
     ``every``: the vehicle's pose is logged every ``every`` physics steps (240 Hz / 12 = 20 Hz).
     """
@@ -177,7 +177,7 @@ def log_mission(rec, path: Path | None, spawn: bool = False, every: int = 12) ->
     far = reach(rec)
     # framed on the cylinder and the flown path; 0.75 x the farthest reach still holds the pad in view
     eye, target = eye_for(rec.cands.centre, rec.cands.positions, max(rec.cands.radius, 0.75 * far))
-    r = rl.open_recording("leafnbv-mission", path, spawn=spawn, blueprint=mission_blueprint(eye, target))
+    r = rl.open_recording("leafnbv-mission", path, blueprint=mission_blueprint(eye, target))
     _log_static(r, rec, far)
     r.log("legend", rr.TextDocument(_legend(rec), media_type="text/markdown"), static=True)
     n = len(rec.steps)

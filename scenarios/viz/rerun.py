@@ -56,18 +56,14 @@ DEPTH_METER = 10_000.0
 noise is 0.004 m^-1 z^2, 0.16 mm at 0.2 m, so the step is below it where leaves are scanned)."""
 
 
-def open_recording(app: str, path: Path | None = None, spawn: bool = False, blueprint=None):
-    """A RecordingStream saving to ``path`` (an .rrd file) or spawning the viewer; ``blueprint`` is its layout."""
+def open_recording(app: str, path: Path, blueprint=None):
+    """A RecordingStream saving to ``path`` (an .rrd file; a viewer opens the file, see
+    :func:`open_in_viewer`); ``blueprint`` is its layout."""
     import rerun as rr
 
     rec = rr.RecordingStream(app)
-    if spawn:
-        rec.spawn(default_blueprint=blueprint)
-    elif path is not None:
-        Path(path).parent.mkdir(parents=True, exist_ok=True)
-        rec.save(str(path), default_blueprint=blueprint)
-    else:
-        raise ValueError("give an .rrd path or spawn=True")
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    rec.save(str(path), default_blueprint=blueprint)
     return rec
 
 

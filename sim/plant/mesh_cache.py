@@ -28,7 +28,7 @@ def default_cache_dir() -> Path:
 
 def _key(points: np.ndarray, params: MeshParams) -> str:
     h = hashlib.sha1(np.ascontiguousarray(points, dtype=np.float64).tobytes())
-    h.update(repr(sorted((k, v) for k, v in asdict(params).items() if (k, v) != ("surface", "poisson"))).encode())
+    h.update(repr(sorted(asdict(params).items())).encode())
     h.update(b"meshing-v3")  # v3: degenerate leaves unmeshable; depth may follow the spacing
     return h.hexdigest()
 
@@ -49,8 +49,11 @@ def mesh_leaf_cached(points: np.ndarray, params: MeshParams = MeshParams(), cach
     cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     path = _path(points, params, cache)
     hit = _read_cached(path)
-    if hit is not None:
-        return hit
+    return hit if hit is not None else _build_at(points, params, path)
+
+
+def _build_at(points: np.ndarray, params: MeshParams, path: Path) -> LeafMesh:
+    """:func:`mesh_leaf`, written to the cache entry ``path``."""
     mesh = mesh_leaf(points, params)
     meta = json.dumps({"method": mesh.method, "n_points": mesh.n_points, "s2p": mesh.surface_to_points_p95,
                        "p2s": mesh.points_to_surface_p95, "note": mesh.note})
@@ -64,9 +67,8 @@ def _path(points: np.ndarray, params: MeshParams, cache: Path) -> Path:
     return cache / "meshes" / f"{_key(points, params)}.npz"
 
 
-def _mesh_into_cache(args) -> None:
-    points, params, cache = args
-    mesh_leaf_cached(points, params, cache)
+def _mesh_into_cache(args) -> LeafMesh:
+    return _build_at(*args)
 
 
 @contextlib.contextmanager
@@ -96,7 +98,9 @@ def mesh_leaves(leaves: list[np.ndarray], params: MeshParams = MeshParams(), cac
     """:func:`mesh_leaf_cached` of each (N_k, 3) metre point set, the misses meshed on ``workers`` processes
     (default: the machine's processors, at most 4; one process when few leaves are missing)."""
     cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
-    missing = [k for k, pts in enumerate(leaves) if _read_cached(_path(pts, params, cache)) is None]
+    paths = [_path(pts, params, cache) for pts in leaves]
+    out = [_read_cached(path) for path in paths]  # each entry read once
+    missing = [k for k, m in enumerate(out) if m is None]
     if workers is None:
         workers = min(4, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
     bar = None
@@ -113,18 +117,21 @@ def mesh_leaves(leaves: list[np.ndarray], params: MeshParams = MeshParams(), cac
             # a fresh server process to fork workers from: this one may hold pybullet and Open3D's thread pools
             with _workers_skip_main(), ProcessPoolExecutor(max_workers=workers,
                                                            mp_context=mp.get_context("forkserver")) as pool:
-                for _ in pool.map(_mesh_into_cache, [(leaves[k], params, cache) for k in missing]):
+                for k, mesh in zip(missing, pool.map(_mesh_into_cache, [(leaves[k], params, paths[k])
+                                                                       for k in missing])):
+                    out[k] = mesh
                     if bar is not None:
                         bar.update(1)
         except BrokenProcessPool:  # no worker could start here; mesh in this process
             pass
     for k in missing:
-        mesh_leaf_cached(leaves[k], params, cache)  # a cache hit for every leaf a worker meshed
-        if bar is not None and bar.n < len(missing):
-            bar.update(1)
+        if out[k] is None:
+            out[k] = _build_at(leaves[k], params, paths[k])
+            if bar is not None:
+                bar.update(1)
     if bar is not None:
         bar.close()
-    return [mesh_leaf_cached(pts, params, cache) for pts in leaves]
+    return out
 
 
 def mesh_plant(cloud, params: MeshParams = MeshParams(), cache_dir: Path | None = None, progress: bool = False,

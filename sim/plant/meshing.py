@@ -52,9 +52,6 @@ class MeshParams:
     """Delaunay fallback drops triangles with an edge longer than this x the median point spacing."""
     max_triangles: int | None = 4000
     """Quadric decimation down to this many triangles (keeps rendering fast); None keeps all."""
-    surface: str = "poisson"
-    """"poisson", or "sheet": straight to the Delaunay sheet on the best-fit plane, with the fallback's edge
-    limit (milliseconds a leaf where Poisson takes a quarter of a second; for meshes to look at)."""
 
     @staticmethod
     def paper() -> "MeshParams":
@@ -67,10 +64,6 @@ class MeshParams:
         to 1 mm.  The D405-like camera at 424 px across 87 degrees sees about 1.8 mm a pixel at 0.4 m
         (FACTS.md), so detail finer than a millimetre never reaches an image."""
         return MeshParams(depth=None, voxel=0.001)
-
-    def __post_init__(self):
-        if self.surface not in ("poisson", "sheet"):
-            raise ValueError(f"surface must be 'poisson' or 'sheet', got {self.surface!r}")
 
 
 def point_spacing(points: np.ndarray, k: int = 8) -> float:
@@ -258,6 +251,19 @@ def degeneracy(points: np.ndarray) -> str | None:
     return None
 
 
+def sheet_mesh(points: np.ndarray, voxel: float, edge_factor: float = 4.0) -> tuple[np.ndarray, np.ndarray]:
+    """``(vertices (V, 3) metres, triangles (T, 3))``: the (N, 3) metre ``points`` thinned to ``voxel`` and
+    joined by a Delaunay sheet on their best-fit plane, no edge longer than ``edge_factor`` x their median
+    spacing (empty if degenerate).  Milliseconds a leaf where Poisson takes a second: meshes to look at."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if degeneracy(points) is None and voxel > 0:
+        points = thin(points, voxel)
+    if degeneracy(points) is not None:
+        return np.zeros((0, 3)), np.zeros((0, 3), np.int64)
+    v, f, _ = _delaunay_sheet(points, edge_factor)
+    return v, f
+
+
 def sampled_surface_mesh(points: np.ndarray, vertices: np.ndarray, triangles: np.ndarray) -> LeafMesh:
     """The :class:`LeafMesh` of a leaf whose (N, 3) metre ``points`` were sampled from the surface
     (``vertices`` (V, 3) metres, ``triangles`` (T, 3)): a generated leaf.  Method "surface"; its fit
@@ -279,9 +285,7 @@ def mesh_leaf(points: np.ndarray, params: MeshParams = MeshParams()) -> LeafMesh
     note = ""
     v = f = None
     method = "poisson"
-    if params.surface == "sheet":
-        note = "sheet asked for"
-    elif len(points) >= params.min_points:
+    if len(points) >= params.min_points:
         try:
             v, f = _poisson(points, params)
             if len(f) == 0:
