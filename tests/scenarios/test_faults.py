@@ -37,8 +37,9 @@ def test_a_leaf_of_coincident_points_is_unmeshable_not_a_segfault(tmp_path):
     """Regression: Poisson crashed the process (exit 139, no message) on a leaf whose points all coincide."""
     f = plant_with_a_point_leaf(tmp_path / "pointleaf.xyz")
     env = {**os.environ, "LEAFNBV_CACHE": str(tmp_path / "cache")}
+    # depth 6: the other leaves' surfaces are not what is checked (the default 9 cost ~25 CPU-s in the pool)
     done = subprocess.run([sys.executable, "-m", "leafnbv.scenarios.cli", "--json", "plant", "mesh", str(f),
-                           "-o", str(tmp_path / "m")], capture_output=True, text=True, env=env, timeout=300)
+                           "-o", str(tmp_path / "m"), "--depth", "6"], capture_output=True, text=True, env=env, timeout=300)
     assert done.returncode == 0, done.stderr[-1500:]
     s = json.loads(done.stdout[done.stdout.index("{"):])
     assert s["unmeshable"] == 1 and s["leaves"] == read_plant(f).n_leaves

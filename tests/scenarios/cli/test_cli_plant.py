@@ -20,7 +20,8 @@ def test_generate_info_mesh(tmp_path, capsys):
     assert info["leaves"] == 9 and info["points"] == len(c)
     assert 0.0 <= info["hidden_leaf_fraction_r5"] <= 1.0
     mdir = tmp_path / "m"
-    assert main(["--json", "plant", "mesh", str(out), "-o", str(mdir)]) == 0
+    # depth 6, not the default 9: what is checked is the CLI's outputs, not the surfaces (9 costs ~25 CPU-s here)
+    assert main(["--json", "plant", "mesh", str(out), "-o", str(mdir), "--depth", "6"]) == 0
     s = json.loads(capsys.readouterr().out)  # with --json, standard output is the JSON alone
     assert s["leaves"] == 9 and s["meshed"] + s["fallback"] + s["unmeshable"] == 9
     objs = sorted(mdir.glob("leaf_*.obj"))
