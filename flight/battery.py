@@ -26,12 +26,13 @@ level 1 by RTL (the autopilots' own defaults only warn).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
 
-from leafnbv.sim.battery import Charge, EnergyModel, discharge
+from leafnbv.sim.battery import Charge, EnergyModel, discharge, discharge_one
 
 FailsafeAction = Literal["none", "land", "rtl"]
 ACTION_CODES = {"none": 0, "land": 1, "rtl": 2}
@@ -108,6 +109,22 @@ class BatteryMonitor:
         self.history.extend(zip(np.asarray(t)[keep].tolist(), soc[keep].tolist(), volts[keep].tolist(),
                                 amps[keep].tolist()))
         self._raise(t, soc, volts)
+        return self.level
+
+    def draw_one(self, t: float, power: float, dt: float) -> int:
+        """:meth:`draw` of one sample (``power`` W for ``dt`` s ending at ``t`` s) in Python floats: the same
+        charge, history and failsafe to the bit, for a vehicle that draws every physics step."""
+        if not dt > 0:
+            return self.draw(np.array([t]), np.array([power]), np.array([dt]))
+        self.charge, soc, volts, amps = discharge_one(self.charge, power, dt, self.model.battery)
+        self.volts, self.amps, self.t = volts, amps, float(t)
+        if math.floor(t / self.history_dt) - math.floor(self.history[-1][0] / self.history_dt) > 0:
+            self.history.append((float(t), soc, volts, amps))
+        f = self.failsafe
+        if self.level < 2 and (soc <= f.critical_soc or f.critical_volt > 0):
+            self._raise(np.array([t]), np.array([soc]), np.array([volts]))
+        elif self.level < 1 and (soc <= f.low_soc or f.low_volt > 0):
+            self._raise(np.array([t]), np.array([soc]), np.array([volts]))
         return self.level
 
     def _raise(self, t, soc, volts) -> None:

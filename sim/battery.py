@@ -47,6 +47,8 @@ Crazyflie 8 min to empty (7 min to [PX4]'s 15 % low threshold) against
 
 from __future__ import annotations
 
+import bisect
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -78,6 +80,17 @@ class BatteryParams:
     def ocv(self, soc) -> np.ndarray:
         """Pack open-circuit volts at state of charge ``soc`` (0-1, array or scalar)."""
         return self.cells * np.interp(np.clip(soc, 0.0, 1.0), self.soc, self.ocv_per_cell)
+
+    def ocv_one(self, soc: float) -> float:
+        """:meth:`ocv` of one state of charge, in Python floats (the same operations, so the same bits)."""
+        x = min(max(float(soc), 0.0), 1.0)
+        xp, fp = self.soc, self.ocv_per_cell
+        if x >= xp[-1]:
+            return self.cells * float(fp[-1])
+        if x <= xp[0]:
+            return self.cells * float(fp[0])
+        j = bisect.bisect_right(xp, x) - 1
+        return self.cells * ((fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j]) * (x - xp[j]) + fp[j])
 
     @property
     def energy_wh(self) -> float:
@@ -139,6 +152,31 @@ def electrical_power(w: np.ndarray, p: QuadParams, pw: PowerParams, velocity: np
     return np.sum(shaft, axis=1) / pw.motor_efficiency + pw.avionics_w
 
 
+def electrical_power_one(w, p: QuadParams, pw: PowerParams, velocity=None, axis=None) -> float:
+    """:func:`electrical_power` of one sample: rotor speeds ``w`` (4,) rad/s, ``velocity`` and ``axis`` (3,)
+    world or None.  Python floats in the same order of operations as the array form (numpy sums a row
+    left to right), so the result is the same to the bit; a vehicle calls it every physics step, where
+    numpy's per-call cost on 4-vectors was most of the battery's time."""
+    area = np.pi * p.rotor_radius**2
+    if velocity is None or axis is None:
+        v_par2, v_perp = 0.0, 0.0
+    else:
+        vx, vy, vz = (float(c) for c in velocity)
+        ax, ay, az = (float(c) for c in axis)
+        along = vx * ax + vy * ay + vz * az
+        v_par2 = max(vx * vx + vy * vy + vz * vz - along * along, 0.0)
+        v_perp = along
+    climb = max(v_perp, 0.0)
+    total = 0.0
+    for wi in w:
+        wi = float(wi)
+        thrust = p.k_f * (wi * wi)
+        v_h2 = thrust / (2.0 * pw.air_density * area)
+        v_i = math.sqrt(0.5 * (-v_par2 + math.sqrt(v_par2 * v_par2 + 4.0 * (v_h2 * v_h2))))
+        total += thrust * v_i / pw.figure_of_merit + thrust * climb
+    return total / pw.motor_efficiency + pw.avionics_w
+
+
 @dataclass(frozen=True)
 class Charge:
     """Where a battery stands: state of charge (0-1), ampere-hours and watt-hours drawn so far."""
@@ -176,6 +214,21 @@ def discharge(start: Charge, power: np.ndarray, dt: np.ndarray, b: BatteryParams
     volts = ocv - amps * b.internal_resistance
     wh = start.drawn_wh + float(np.sum(power * dt)) / 3600.0
     return Charge(float(soc[-1]), float(drawn[-1]), wh), soc, volts, amps
+
+
+def discharge_one(start: Charge, power: float, dt: float, b: BatteryParams) -> tuple[Charge, float, float, float]:
+    """:func:`discharge` of one sample, in Python floats with the same operations (the same bits):
+    ``(end, soc, volts, amps)``."""
+    power, dt = float(power), float(dt)
+    r = b.internal_resistance
+    soc = start.soc
+    for _ in range(2):
+        ocv = b.ocv_one(soc)
+        amps = power / ocv if r <= 0 else (ocv - math.sqrt(max(ocv * ocv - 4.0 * r * power, 0.0))) / (2.0 * r)
+        drawn = start.drawn_ah + amps * dt / 3600.0
+        soc = start.soc - (drawn - start.drawn_ah) / b.capacity_ah
+    volts = ocv - amps * r
+    return Charge(soc, drawn, start.drawn_wh + power * dt / 3600.0), soc, volts, amps
 
 
 def hover_endurance_s(m: EnergyModel, to_soc: float = 0.0) -> float:

@@ -16,10 +16,10 @@ charge state (MAV_BATTERY_CHARGE_STATE OK / LOW / CRITICAL).
 
 from __future__ import annotations
 
-import numpy as np
 from pymavlink import mavutil
 
 from leafnbv.flight.battery import LEVEL_NAMES, BatteryMonitor
+from leafnbv.sim.battery import electrical_power_one
 from leafnbv.flight.mavlink.modes import Behaviour
 
 mav = mavutil.mavlink
@@ -44,9 +44,9 @@ class BatteryLink:
         dt = t - self.monitor.t
         if dt <= 0:
             return
-        axis = state.rotation[:, 2] if state.rotation is not None else np.array([0.0, 0.0, 1.0])
-        p = self.monitor.model.electrical_power(state.rotor_speeds[None], state.velocity[None], axis[None])
-        self.monitor.draw(np.array([t]), p, np.array([dt]))
+        axis = state.rotation[:, 2] if state.rotation is not None else (0.0, 0.0, 1.0)
+        m = self.monitor.model
+        self.monitor.draw_one(t, electrical_power_one(state.rotor_speeds, m.vehicle, m.power, state.velocity, axis), dt)
         self._check(v)
 
     def on_idle(self, v) -> None:
@@ -56,7 +56,7 @@ class BatteryLink:
             return
         m = self.monitor.model
         p = m.hover_power if not v.landed else m.power.avionics_w
-        self.monitor.draw(np.array([v.t]), np.array([p]), np.array([dt]))
+        self.monitor.draw_one(v.t, p, dt)
         self._check(v)
 
     def _check(self, v) -> None:

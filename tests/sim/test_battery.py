@@ -90,3 +90,40 @@ def test_voltage_failsafe_waits_for_the_low_timer():
     assert mon.volts < 4.1 and mon.level == 0  # below, but not yet for 10 s
     mon.draw(np.arange(8.0, 28.0), np.full(20, 300.0), np.ones(20))
     assert mon.level == 1 and 14.0 <= mon.level_time <= 16.0
+
+
+@pytest.mark.parametrize("name", ["hummingbird", "crazyflie"])
+def test_one_sample_paths_give_the_array_paths_bits(name):
+    """A vehicle draws every physics step through the float forms; they must be the array forms exactly."""
+    from leafnbv.sim.battery import discharge_one, electrical_power_one
+
+    m = energy_model(preset(name))
+    rng = np.random.default_rng(3)
+    for _ in range(300):
+        w = m.vehicle.hover_speed * rng.uniform(0.5, 1.5, 4)
+        vel, axis = rng.normal(0, 2, 3), rng.normal(0, 1, 3)
+        axis /= np.linalg.norm(axis)
+        assert electrical_power_one(w, m.vehicle, m.power, vel, axis) == m.electrical_power(w, vel, axis)[0]
+        assert electrical_power_one(w, m.vehicle, m.power) == m.electrical_power(w)[0]
+        start = Charge(rng.uniform(-0.05, 1.05), rng.uniform(0, 1), rng.uniform(0, 10))
+        p, dt = rng.uniform(0, 400), rng.uniform(1e-4, 0.5)
+        end, *rest = discharge(start, np.array([p]), np.array([dt]), m.battery)
+        end1, *rest1 = discharge_one(start, p, dt, m.battery)
+        assert end1 == end and rest1 == [float(x[0]) for x in rest]
+
+
+@pytest.mark.parametrize("fs", [FailsafeParams(), FailsafeParams(low_volt=11.2, critical_volt=10.9, low_timer=0.5)],
+                         ids=["soc", "volts"])
+def test_drawing_one_step_at_a_time_is_the_same_as_drawing_arrays_of_one(fs):
+    m = energy_model(preset("hummingbird"))
+    a, b = BatteryMonitor(m, fs, Charge(0.2)), BatteryMonitor(m, fs, Charge(0.2))
+    rng = np.random.default_rng(1)
+    t = 0.0
+    for _ in range(4000):
+        dt, p = 1 / 240, rng.uniform(100, 2000)
+        t += dt
+        a.draw(np.array([t]), np.array([p]), np.array([dt]))
+        b.draw_one(t, p, dt)
+    assert a.level == 2 and b.level == a.level and b.level_time == a.level_time
+    assert (b.charge, b.volts, b.amps, b.t) == (a.charge, a.volts, a.amps, a.t)
+    assert b.history == a.history and len(a.history) > 100
