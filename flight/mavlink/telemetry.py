@@ -10,11 +10,11 @@ and changes them on SET_MESSAGE_INTERVAL (MAVSDK) or REQUEST_DATA_STREAM
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 from pymavlink import mavutil
-from scipy.spatial.transform import Rotation
 
 from leafnbv.flight.mavlink.frames import Home, enu_to_geodetic, enu_to_ned, yaw_enu_to_heading_deg
 
@@ -63,14 +63,24 @@ def _ms(t: float) -> int:
 
 
 def attitude_frd(quat_xyzw, omega_world) -> tuple[float, float, float, np.ndarray]:
-    """Roll, pitch, yaw (rad, NED / FRD, yaw from north in (-pi, pi]) and body rates (3,) FRD rad/s."""
-    rot = Rotation.from_quat(quat_xyzw).as_matrix()  # body FLU -> world ENU
-    flip = np.diag([1.0, -1.0, -1.0])  # FLU <-> FRD, and the same matrix maps ENU <-> NED up to an axis swap
-    enu_to_ned = np.array([[0, 1, 0], [1, 0, 0], [0, 0, -1]], float)
-    r_ned_frd = enu_to_ned @ rot @ flip
-    yaw, pitch, roll = Rotation.from_matrix(r_ned_frd).as_euler("ZYX")
-    rates = flip @ rot.T @ np.asarray(omega_world, float)
-    return float(roll), float(pitch), float(yaw), rates
+    """Roll, pitch, yaw (rad, NED / FRD, yaw from north in (-pi, pi]) and body rates (3,) FRD rad/s.
+
+    With R the body FLU -> world ENU rotation, NED-from-FRD is ``[[0,1,0],[1,0,0],[0,0,-1]] R diag(1,-1,-1)``,
+    whose ZYX angles are read off R's entries directly (Python floats: the vehicle sends this at its
+    telemetry rate, where scipy's Rotation cost more than the message).
+    """
+    x, y, z, w = (float(c) for c in quat_xyzw)
+    n = x * x + y * y + z * z + w * w
+    x, y, z, w = (c / math.sqrt(n) for c in (x, y, z, w))
+    r00, r01, r02 = 1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)
+    r10, r11, r12 = 2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)
+    r20, r21, r22 = 2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)
+    yaw = math.atan2(r00, r10)
+    pitch = math.asin(min(max(r20, -1.0), 1.0))
+    roll = math.atan2(r21, r22)
+    ox, oy, oz = (float(c) for c in omega_world)
+    rates = np.array([r00 * ox + r10 * oy + r20 * oz, -(r01 * ox + r11 * oy + r21 * oz), -(r02 * ox + r12 * oy + r22 * oz)])
+    return roll, pitch, yaw, rates
 
 
 def send_heartbeat(m, s: Snapshot, autopilot: int) -> None:

@@ -106,3 +106,23 @@ def test_wpl_with_and_without_a_home_line(tmp_path):
     fixed = ensure_home(without, home_item(ORIGIN, np.array([0.3, 0.0, 0.0])))
     assert len(fixed) == len(items) and all(a.same_as(b) for a, b in zip(items, fixed))
     assert ensure_home(back, items[0]) == back  # already has one
+
+
+def test_attitude_in_ned_frd_is_scipys_rotation_of_the_same_quaternion():
+    """The streamed ATTITUDE is read off the rotation matrix by hand; scipy's ZYX angles are the reference."""
+    from scipy.spatial.transform import Rotation
+
+    from leafnbv.flight.mavlink.telemetry import attitude_frd
+
+    rng = np.random.default_rng(7)
+    flip, enu_to_ned = np.diag([1.0, -1.0, -1.0]), np.array([[0, 1, 0], [1, 0, 0], [0, 0, -1]], float)
+    for _ in range(500):
+        q, om = rng.normal(size=4), rng.normal(size=3)
+        rot = Rotation.from_quat(q).as_matrix()
+        yaw, pitch, roll = Rotation.from_matrix(enu_to_ned @ rot @ flip).as_euler("ZYX")
+        if abs(np.cos(pitch)) < 1e-3:
+            continue  # gimbal lock: roll and yaw are not unique
+        r, p, y, rates = attitude_frd(q, om)
+        assert np.allclose(np.unwrap([roll, r]), [roll, roll], atol=1e-9) and p == pytest.approx(pitch, abs=1e-9)
+        assert np.allclose(np.unwrap([yaw, y]), [yaw, yaw], atol=1e-9)
+        np.testing.assert_allclose(rates, flip @ rot.T @ om, atol=1e-12)
