@@ -5,6 +5,18 @@ import os
 import pytest
 
 
+def pytest_configure(config):
+    """Rewrite the asserts of test files only, not of the packages that ship a pytest plugin.
+
+    pytest marks every module of such a distribution for assertion rewriting.  Dash (which Open3D imports
+    for its web viewer; its plugin is disabled in addopts) and Hypothesis are two: each worker re-parsed and
+    rewrote their ~290 modules on first import, about 3 CPU-s a worker.  Their asserts are not ours."""
+    hook = getattr(config.pluginmanager, "rewrite_hook", None)
+    must = getattr(hook, "_must_rewrite", None)  # pytest's own set of marked names (private: absent, skip)
+    if isinstance(must, set):
+        must.difference_update({"dash", "hypothesis", "_hypothesis_pytestplugin", "_hypothesis_globals"})
+
+
 def _shared_cache_root(tmp_path_factory) -> "os.PathLike":
     """A folder every worker of this run sees: xdist gives each worker its own basetemp under one parent."""
     base = tmp_path_factory.getbasetemp()
