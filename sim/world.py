@@ -116,12 +116,24 @@ class SimWorld:
         self.ground_uid = pb.createMultiBody(0, col, vis, basePosition=[0, 0, z - 0.0005], physicsClientId=c)
         return self.ground_uid
 
-    def add_mesh_body(self, obj_path: Path, rgba=(0.3, 0.6, 0.2, 1.0)) -> int:
-        """A static body from an OBJ file (world coordinates), concave collision; returns its uid."""
+    def add_mesh_body(self, obj_path: Path, rgba=(0.3, 0.6, 0.2, 1.0), collision=None) -> int:
+        """A static body from an OBJ file (world coordinates), concave collision; returns its uid.
+
+        ``collision``: ``(vertices (V, 3) m world, triangles (T, 3))`` to collide with instead of the file's
+        mesh.  The world passes each body's one-sided mesh: a Bullet triangle collides on both faces, so the
+        file's back faces (there for the renderer) only doubled the triangles, and handing pybullet the
+        arrays skips its OBJ parse (a plant's 47 shapes: 0.49 s -> 0.15 s).
+        """
         pb, c = self.pb, self.client
         vis = pb.createVisualShape(pb.GEOM_MESH, fileName=str(obj_path), rgbaColor=list(rgba), physicsClientId=c)
-        col = pb.createCollisionShape(pb.GEOM_MESH, fileName=str(obj_path), flags=pb.GEOM_FORCE_CONCAVE_TRIMESH,
-                                      physicsClientId=c)
+        if collision is None:
+            col = pb.createCollisionShape(pb.GEOM_MESH, fileName=str(obj_path), flags=pb.GEOM_FORCE_CONCAVE_TRIMESH,
+                                          physicsClientId=c)
+        else:
+            v, f = collision
+            col = pb.createCollisionShape(pb.GEOM_MESH, vertices=np.asarray(v, float).reshape(-1, 3).tolist(),
+                                          indices=np.asarray(f, np.int64).ravel().tolist(),
+                                          flags=pb.GEOM_FORCE_CONCAVE_TRIMESH, physicsClientId=c)
         if vis < 0 or col < 0:
             raise RuntimeError(f"pybullet could not load mesh {obj_path}")
         return pb.createMultiBody(0, col, vis, basePosition=[0, 0, 0], physicsClientId=c)
@@ -182,7 +194,7 @@ class SimWorld:
                 write_obj(path, v, f, two_sided=two_sided)
             rgba = (0.25, 0.55, 0.2, 1.0) if leaf >= 0 else (
                 (0.3, 0.3, 0.33, 1.0) if cls in scene_classes else (0.45, 0.4, 0.25, 1.0))
-            uid = self.add_mesh_body(path, rgba)
+            uid = self.add_mesh_body(path, rgba, collision=(v, f))
             body_leaf[uid] = leaf
             body_organ[uid] = (cls, inst)
         ground_z = float("nan")
