@@ -161,14 +161,16 @@ class GeometricController:
         three quarters of the physics loop's time.
         """
         p, g = self.params, self.gains
-        x, y, z, w = (float(c) for c in state.quat_xyzw)
+        x, y, z, w = state.quat_xyzw.tolist()
         # body-to-world rotation, row-major
         r00, r01, r02 = 1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)
         r10, r11, r12 = 2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)
         r20, r21, r22 = 2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)
-        pos, vel, om = state.position, state.velocity, state.omega
-        rp, rv, ra = reference.position, reference.velocity, reference.acceleration
-        ex, ey, ez = float(pos[0] - rp[0]), float(pos[1] - rp[1]), float(pos[2] - rp[2])
+        # lists of Python floats: the arithmetic is the same IEEE doubles as on numpy scalars, without their cost
+        pos, vel, om = state.position.tolist(), state.velocity.tolist(), state.omega.tolist()
+        rp, rv, ra = (np.asarray(x, float).tolist() for x in (reference.position, reference.velocity,
+                                                               reference.acceleration))
+        ex, ey, ez = pos[0] - rp[0], pos[1] - rp[1], pos[2] - rp[2]
         # integral with anti wind-up: each axis's term is clamped to max_integral
         it = self.integral
         lim = g.max_integral / g.ki if g.ki > 0 else 0.0

@@ -18,7 +18,9 @@ sources of their figures are in :mod:`~leafnbv.sim.vehicles`.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 
@@ -118,13 +120,21 @@ def allocation(p: QuadParams) -> tuple[np.ndarray, np.ndarray]:
     return hit
 
 
+@lru_cache(maxsize=64)
+def _lag_gain(dt: float, tau: float) -> float:
+    """``1 - exp(-dt / tau)`` (1 for an instant motor), once per step length and time constant."""
+    return 1.0 - float(np.exp(-dt / tau)) if tau > 0 else 1.0
+
+
 def rotor_lag(w: np.ndarray, w_cmd: np.ndarray, dt: float, p: QuadParams) -> np.ndarray:
     """(4,) rotor speeds after one step of first-order lag towards ``w_cmd``, clipped to the limits.
 
-    Exact for a command held over the step: ``w + (1 - exp(-dt / tau)) (w_cmd - w)``.
+    Exact for a command held over the step: ``w + (1 - exp(-dt / tau)) (w_cmd - w)``.  Element by element in
+    Python floats (the same operations as numpy's, so the same bits: called every physics step).
     """
-    a = 1.0 - float(np.exp(-dt / p.motor_tau)) if p.motor_tau > 0 else 1.0
-    return np.clip(w + a * (np.clip(w_cmd, p.w_min, p.w_max) - w), p.w_min, p.w_max)
+    a, lo, hi = _lag_gain(dt, p.motor_tau), p.w_min, p.w_max
+    return np.array([min(max(wi + a * (min(max(ci, lo), hi) - wi), lo), hi)
+                     for wi, ci in zip(np.asarray(w, float).tolist(), np.asarray(w_cmd, float).tolist())])
 
 
 def rotor_wrench(w: np.ndarray, p: QuadParams) -> tuple[float, np.ndarray]:
@@ -138,9 +148,10 @@ def drag_body(w: np.ndarray, v_air_body: np.ndarray, p: QuadParams) -> np.ndarra
     """(3,) N, body frame: parasitic plus rotor drag at rotor speeds ``w`` (4,) rad/s and airspeed (3,) m/s, body."""
     kd, kz = p.rotor_drag
     cx, cy, cz = p.parasitic_drag
-    vx, vy, vz = (float(c) for c in v_air_body)
-    speed = float(np.sqrt(vx * vx + vy * vy + vz * vz))
-    ws = float(np.sum(w))
+    vx, vy, vz = np.asarray(v_air_body, float).tolist()
+    speed = math.sqrt(vx * vx + vy * vy + vz * vz)
+    w0, w1, w2, w3 = np.asarray(w, float).tolist()
+    ws = w0 + w1 + w2 + w3  # numpy sums four left to right: the same bits as np.sum
     return np.array([-(speed * cx + ws * kd) * vx, -(speed * cy + ws * kd) * vy, -(speed * cz + ws * kz) * vz])
 
 
