@@ -179,7 +179,7 @@ def companion(scenario_path, connect: str, out: Path, overrides=(), faults: Faul
     from leafnbv.scenarios.config.plants import load_cloud
     from leafnbv.scenarios.mavlink.scan import origin_of
     from leafnbv.scenarios.mission.loop import run_mission
-    from leafnbv.scenarios.mission.outputs import clear_outputs, write_final, write_partial, write_summary
+    from leafnbv.scenarios.mission.outputs import clear_outputs, write_final, write_partial, write_timings
     from leafnbv.scenarios.mission.writer_lock import mission_folder
 
     check_address(connect)
@@ -214,7 +214,7 @@ def companion(scenario_path, connect: str, out: Path, overrides=(), faults: Faul
                 from leafnbv.scenarios.viz.mission_rrd import log_mission
 
                 log_mission(rec, out / "mission.rrd")
-                result = write_summary(rec, out)
+                result = write_timings(rec, out, result)
         finally:
             link.close()
             tlog.close()

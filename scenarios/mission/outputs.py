@@ -195,6 +195,15 @@ def write_summary(rec, out: Path, partial: bool = False) -> dict:
     return result
 
 
+def write_timings(rec, out: Path, result: dict) -> dict:
+    """``result``, the summary already written for ``rec``, with its timings brought up to date and written
+    again: after the final outputs only the recording's time moves, and recomputing the metrics for it
+    (the fixed-density F1's alignment above all) cost the demo about 2.5 s."""
+    result = {**result, "timings_s": _plain(asdict(rec.outcome.timings))}
+    write_json_atomic(out / "summary.json", result)
+    return result
+
+
 def write_partial(rec, out: Path) -> None:
     """The summary (marked partial) and steps so far."""
     write_steps(rec, out)

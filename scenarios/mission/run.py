@@ -60,7 +60,7 @@ def _close_summary(s, out: Path, rec, status, detail: str) -> None:
 
 def _fly_into(s: MissionScenario, out: Path, rrd, spawn, progress, on_start) -> dict:
     from leafnbv.scenarios.mission.loop import run_mission
-    from leafnbv.scenarios.mission.outputs import write_final, write_partial, write_summary
+    from leafnbv.scenarios.mission.outputs import write_final, write_partial, write_timings
 
     cloud = load_cloud(s.plant)
     bar = None
@@ -86,7 +86,7 @@ def _fly_into(s: MissionScenario, out: Path, rrd, spawn, progress, on_start) -> 
 
         with rec.outcome.timings.part("logging"):
             log_mission(rec, out / "mission.rrd")  # also with spawn: the file is kept, the viewer opens it
-        result = write_summary(rec, out)
+        result = write_timings(rec, out, result)
         if spawn:
             from leafnbv.scenarios.viz.rerun import open_in_viewer
 

@@ -30,10 +30,18 @@ def test_presets_exist():
 
 @pytest.mark.slow
 @pytest.mark.parametrize("preset", PRESETS, ids=lambda p: p.name)
-def test_every_preset_runs_reduced(preset, tmp_path):
+def test_every_preset_runs_reduced(preset, tmp_path, monkeypatch):
+    import leafnbv.scenarios.evaluation.fixed_density as fd
+
+    calls = []
+    real = fd.fixed_density_f1
+    monkeypatch.setattr(fd, "fixed_density_f1", lambda *a, **k: calls.append(1) or real(*a, **k))
     kind, _ = load_scenario(preset)
     s = run_scenario(preset, REDUCED[kind], tmp_path / "out", progress=False)
     if kind == "mission":
+        # the summary rewritten after the recording carries its time, the metrics were counted once
+        assert len(calls) == 1 and s["timings_s"]["logging"] > 0
+        assert json.loads((tmp_path / "out" / "summary.json").read_text()) == s
         assert s["status"] == "COMPLETED" and not s["partial"]
         assert s["flown_tour_m"] <= s["budget_m"] + 1e-9
         assert s["views"][0] == 0 and len(set(s["views"])) == len(s["views"]) >= 2
