@@ -182,8 +182,11 @@ def _done_in(out) -> int:
                                          (signal.SIGINT, 1), (signal.SIGINT, 2)],
                          ids=["killed", "killed-pool", "terminated-pool", "ctrl-c", "ctrl-c-pool"])
 def test_a_stopped_sweep_resumes_without_losing_or_redoing(tmp_path, sig, workers, sweep_file):
-    spec = sweep_file(stages="[1, 2, 3, 4]", voxel=0.003)
-    out, cache = tmp_path / "out", tmp_path / "cache"  # a cold cache: the runs take long enough to stop mid-way
+    # 12 runs (stages 1-3; 16 with stage 4 checked nothing more); a cold cache: the runs take long enough to
+    # stop mid-way
+    spec = sweep_file(stages="[1, 2, 3]", voxel=0.003)
+    n = len(load_sweep(spec).runs)
+    out, cache = tmp_path / "out", tmp_path / "cache"
     proc = _sweep_process(spec, out, cache, workers)
     wait_until(lambda: _done_in(out) >= 3 or proc.poll() is not None, 120, "three runs done")
     done_at_signal = _done_in(out)
@@ -193,18 +196,18 @@ def test_a_stopped_sweep_resumes_without_losing_or_redoing(tmp_path, sig, worker
     if sig != signal.SIGKILL:
         assert ("interrupted" in err or "terminated" in err) and "Traceback" not in err
     before = {r["id"]: r["finished_at"] for r in ResultStore(out).rows()}
-    assert 3 <= len(before) < 16, "the sweep was not stopped mid-way"
+    assert n == 12 and 3 <= len(before) < n, "the sweep was not stopped mid-way"
     # stopped promptly: no run was started after the signal, only those in flight could still finish
     assert len(before) <= done_at_signal + workers, (done_at_signal, len(before))
     wait_until(lambda: not _running(out), 10, "the stopped sweep's worker processes gone",
                poll=0.1, detail=lambda: f": still running {_running(out)}")
-    assert sweep_status(spec, out)["pending"] == 16 - len(before)
+    assert sweep_status(spec, out)["pending"] == n - len(before)
     proc = _sweep_process(spec, out, cache)  # the same command resumes (regression: orphans held the lock)
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, err
     assert "another sweep is running" not in err
     after = {r["id"]: r for r in ResultStore(out).rows()}
-    assert len(after) == 16 and all(r["status"] == "done" and r["attempts"] == 1 for r in after.values())
+    assert len(after) == n and all(r["status"] == "done" and r["attempts"] == 1 for r in after.values())
     assert all(after[i]["finished_at"] == t for i, t in before.items())  # finished runs were not run again
 
 
