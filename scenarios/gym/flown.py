@@ -45,8 +45,34 @@ def mission_scenario(mission) -> MissionScenario:
     return s
 
 
+CLOUD_CACHE = 8
+"""Pool plants a runner keeps loaded (least recently loaded dropped first)."""
+
+
+def _cloud_key(spec: dict) -> str:
+    """What makes a pool plant's cloud: its spec, and for a file its size and modification time."""
+    key = repr(sorted((k, repr(v)) for k, v in spec.items()))
+    if spec.get("file"):
+        from leafnbv.scenarios.config.paths import resolve_plant_file
+
+        st = resolve_plant_file(spec["file"]).stat()
+        key += f"|{st.st_size}|{st.st_mtime_ns}"
+    return key
+
+
+def _read_only(cloud):
+    """``cloud`` with its arrays marked read-only: the runner hands the same one to every episode."""
+    for a in (cloud.points, cloud.rgb, cloud.class_ids, cloud.instance_ids):
+        a.flags.writeable = False
+    return cloud
+
+
 class FlownRunner:
-    """Opens one mission per episode on the pool's plants; ``close`` ends the last one."""
+    """Opens one mission per episode on the pool's plants; ``close`` ends the last one.
+
+    A pool plant is loaded (or generated) once and kept: a flown reset spent about a third of its time
+    regenerating the same plant.
+    """
 
     def __init__(self, mission, offline: OfflineScenario):
         self.base = mission_scenario(mission)
@@ -55,6 +81,18 @@ class FlownRunner:
         if m != n:
             raise EnvConfigError(f"mission [views]: {m} candidates, the environment's scenario has {n}")
         self._stack: ExitStack | None = None
+        self._clouds: dict[str, object] = {}
+
+    def cloud(self, spec: dict):
+        """The :class:`~leafnbv.sim.plant.cloud.PlantCloud` of pool plant ``spec`` (read-only arrays, shared
+        by the episodes on it)."""
+        key = _cloud_key(spec)
+        hit = self._clouds.get(key)
+        if hit is None:
+            if len(self._clouds) >= CLOUD_CACHE:
+                self._clouds.pop(next(iter(self._clouds)))
+            hit = self._clouds[key] = _read_only(load_cloud(spec))
+        return hit
 
     def scenario_for(self, spec: dict, budget) -> MissionScenario:
         """The mission scenario flying plant ``spec`` at ``budget`` (a budget name)."""
@@ -74,7 +112,7 @@ class FlownRunner:
         self.close()
         s = self.scenario_for(spec, budget)
         self._stack = ExitStack()
-        session = self._stack.enter_context(mission_session(s, load_cloud(spec), progress=False))
+        session = self._stack.enter_context(mission_session(s, self.cloud(spec), progress=False))
         if session.mission is None:
             status = session.rec.outcome.status
             self.close()

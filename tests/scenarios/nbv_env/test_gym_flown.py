@@ -48,3 +48,24 @@ def test_a_flown_tour_charges_what_was_flown_and_lands(mission):
         assert info["f1"] > 0.3
     finally:
         env.close()
+
+
+def test_a_pool_plant_is_loaded_once_and_a_changed_file_again(tmp_path):
+    """Resets on the same plant share one read-only cloud; a plant file that changed on disk is read again."""
+    from leafnbv import SCENARIOS_DIR
+    from leafnbv.scenarios.config.offline import load_offline
+    from leafnbv.scenarios.gym.flown import FlownRunner
+    from leafnbv.sim.plant.generator import generate_plant
+    from leafnbv.sim.plant.io import write_plant
+
+    runner = FlownRunner(None, load_offline(SCENARIOS_DIR / "paper_offline.toml"))
+    spec = {"name": "B1", "cultivar": "B", "stage": 1, "seed": 0}
+    a = runner.cloud(spec)
+    assert runner.cloud(dict(spec)) is a and not a.points.flags.writeable
+    assert runner.cloud({**spec, "seed": 1}) is not a
+    f = tmp_path / "p.xyz"
+    write_plant(generate_plant("B", 1, 0).cloud.voxel_downsample(0.006), f)
+    first = runner.cloud({"name": "p", "file": str(f)})
+    write_plant(generate_plant("B", 1, 1).cloud.voxel_downsample(0.006), f)
+    again = runner.cloud({"name": "p", "file": str(f)})
+    assert again is not first and len(again) != len(first)
