@@ -21,6 +21,10 @@ from pathlib import Path
 
 __version__ = "0.2.0"
 
+from leafnbv import open3d_viewer_lazy as _o3d_viewer  # noqa: E402 - before anything imports Open3D
+
+_o3d_viewer.install()
+
 #: The installed package's folder (in a checkout: the repository root).
 PACKAGE_DIR = Path(__file__).resolve().parent
 #: Package data: vehicle URDFs and the bundled plant (installed with the package).
