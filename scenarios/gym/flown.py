@@ -68,10 +68,10 @@ def _read_only(cloud):
 
 
 class FlownRunner:
-    """Opens one mission per episode on the pool's plants; ``close`` ends the last one.
+    """Opens one mission per episode on the pool's plants; ``close`` ends the last one and its world.
 
-    A pool plant is loaded (or generated) once and kept: a flown reset spent about a third of its time
-    regenerating the same plant.
+    A pool plant is loaded (or generated) once and kept, and its world is kept while episodes stay on it: a
+    flown reset spent about a third of its time regenerating the same plant and a quarter rebuilding its world.
     """
 
     def __init__(self, mission, offline: OfflineScenario):
@@ -82,6 +82,8 @@ class FlownRunner:
             raise EnvConfigError(f"mission [views]: {m} candidates, the environment's scenario has {n}")
         self._stack: ExitStack | None = None
         self._clouds: dict[str, object] = {}
+        self._world = None
+        self._world_key: str | None = None
 
     def cloud(self, spec: dict):
         """The :class:`~leafnbv.sim.plant.cloud.PlantCloud` of pool plant ``spec`` (read-only arrays, shared
@@ -106,24 +108,55 @@ class FlownRunner:
         return dataclasses.replace(self.base, plant=plant,
                                    planner=dataclasses.replace(self.base.planner, budget=budget))
 
+    def world(self, spec: dict):
+        """The pybullet world of pool plant ``spec``, built once while episodes stay on that plant (building it
+        was a quarter of a flown reset); another plant's replaces it."""
+        key = _cloud_key(spec)
+        if self._world is None or key != self._world_key:
+            from leafnbv.sim.world import SimWorld
+
+            self._close_world()
+            world = SimWorld()
+            try:
+                world.load_plant(self.cloud(spec))
+            except BaseException:
+                world.close()
+                raise
+            self._world, self._world_key = world, key
+        return self._world
+
     def episode(self, spec: dict, budget, reward: str) -> "FlownEpisode":
         from leafnbv.scenarios.mission.loop import mission_session
 
-        self.close()
+        self.end_episode()
         s = self.scenario_for(spec, budget)
         self._stack = ExitStack()
-        session = self._stack.enter_context(mission_session(s, self.cloud(spec), progress=False))
+        session = self._stack.enter_context(mission_session(s, self.cloud(spec), progress=False,
+                                                            world=self.world(spec)))
         if session.mission is None:
             status = session.rec.outcome.status
-            self.close()
+            self.end_episode()
             raise EnvConfigError(f"flown plant {spec['name']}: the mission cannot start ({status.value}: "
                                  f"{session.rec.outcome.detail})")
         return FlownEpisode(spec, session, reward)
 
-    def close(self) -> None:
+    def end_episode(self) -> None:
+        """Ends the episode's mission (its vehicle leaves the world); the world stays for the next episode."""
         if self._stack is not None:
             stack, self._stack = self._stack, None
             stack.close()
+
+    def _close_world(self) -> None:
+        if self._world is not None:
+            world, self._world, self._world_key = self._world, None, None
+            world.close()
+
+    def close(self) -> None:
+        """Ends the episode and closes the world."""
+        try:
+            self.end_episode()
+        finally:
+            self._close_world()
 
 
 class FlownEpisode:

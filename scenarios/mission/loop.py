@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Callable
@@ -359,12 +359,14 @@ class MissionSession:
 
 @contextmanager
 def mission_session(s: MissionScenario, cloud: PlantCloud, on_step=None, progress: bool = True, on_start=None,
-                    make_mission=None):
+                    make_mission=None, world: SimWorld | None = None):
     """Set up one closed-loop mission on the full labelled ``cloud`` and take off: yields a
     :class:`MissionSession` while its world is open.  ``on_start(record)`` once the record exists (so a
     caller still has it if the mission is stopped), ``on_step(record)`` after every capture;
     ``make_mission`` as :func:`start_in_world` takes it (the battery is then the vehicle's, not modelled
-    here: no energy account)."""
+    here: no energy account).  ``world``: a :class:`SimWorld` already holding ``cloud``'s plant (loaded by
+    :meth:`SimWorld.load_plant`) to fly in instead of building one; the session takes its vehicle out of it
+    again at the end and leaves it open."""
     t0 = time.perf_counter()
     known, geo, rec, routed, takeoff_cost, landing_cost = prepare(s, cloud)
     # with take-off and landing charged, s1 itself may not be affordable
@@ -379,9 +381,12 @@ def mission_session(s: MissionScenario, cloud: PlantCloud, on_step=None, progres
         rec.outcome.timings.setup = time.perf_counter() - t0
         yield MissionSession(rec, None, cost, blocked)
         return
-    with SimWorld() as world:
-        with rec.outcome.timings.part("world"):
-            world.load_plant(cloud, progress=progress)
+    if world is not None and (world.plant is None or world.vehicle_uid is not None):
+        raise ValueError("mission_session: a given world must hold the plant and no vehicle")
+    with (nullcontext(world) if world is not None else SimWorld()) as world, _vehicle_removed(world):
+        if world.plant is None:
+            with rec.outcome.timings.part("world"):
+                world.load_plant(cloud, progress=progress)
         body = energy = None
         if make_mission is None:
             pad = geo.pad  # landed on the home pad beside the plant
@@ -399,6 +404,17 @@ def mission_session(s: MissionScenario, cloud: PlantCloud, on_step=None, progres
             return
         m.arrived(log, 0.0, 0.0, flown=0.0)  # the take-off is reported on its own
         yield MissionSession(rec, m, cost, blocked, choose)
+
+
+@contextmanager
+def _vehicle_removed(world: SimWorld):
+    """Takes the vehicle added inside the block out of ``world`` again (a reused world starts empty)."""
+    try:
+        yield
+    finally:
+        if world.client is not None and world.vehicle_uid is not None:
+            world.pb.removeBody(world.vehicle_uid, physicsClientId=world.client)
+            world.vehicle_uid = None
 
 
 def run_mission(s: MissionScenario, cloud: PlantCloud, on_step=None, progress: bool = True,

@@ -46,8 +46,17 @@ def test_a_flown_tour_charges_what_was_flown_and_lands(mission):
         assert rec.charged <= rec.setup.budget + 1e-9
         assert total == pytest.approx(info["f1"] - f1_start, abs=1e-12)  # the f1 reward sums to the tour's F1 gain
         assert info["f1"] > 0.3
+        # the next reset on the same plant flies in the same world (its vehicle taken out), to the same numbers
+        world, first = env._flown._world, (list(rec.seen.sequence), rec.charged, info["f1"], rec.flight.flown_total)
+        obs, info = env.reset(seed=0)
+        assert env._flown._world is world and world.vehicle_uid is not None
+        for v in first[0][1:]:
+            _, _, done, _, info = env.step(v)
+        rec = env.episode.rec
+        assert done and (list(rec.seen.sequence), rec.charged, info["f1"], rec.flight.flown_total) == first
     finally:
         env.close()
+    assert env._flown._world is None
 
 
 def test_a_pool_plant_is_loaded_once_and_a_changed_file_again(tmp_path):
