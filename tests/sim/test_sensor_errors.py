@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.ndimage import binary_dilation
 
-from leafnbv.scenarios.config.mission import CameraSection
+from leafnbv.scenarios.config.flown_sections import CameraSection
 from leafnbv.sim.camera import (D405_CENSUS_WINDOW, D405_CORRELATION_PX, D405_HOLES, Intrinsics, NoiseModel,
                                 d405_subpixel, render)
 from leafnbv.sim.world import SimWorld
