@@ -1,11 +1,20 @@
 """Fault injection on a pymavlink connection's outgoing packets: loss, duplication, reordering, garbage.
 
 Used by tests and ``--loss`` to show the link protocol survives a bad radio.
-Seeded: the same faults for the same seed.
+
+Seeded, and the same whatever else is sent: each packet's fate is drawn from
+a generator of its own, keyed by the seed, by what the packet says (its
+system, component, message id and payload; not MAVLink's sequence byte or the
+checksum that covers it) and by how many identical packets were sent before
+it.  A sender's other traffic (HEARTBEATs and keep-alive setpoints on the wall
+clock, a command re-sent after a timeout) therefore never moves the loss onto
+other packets: a streamed setpoint is lost or delivered alike on a loaded and
+an idle machine.  Re-sending the same packet draws a fresh fate.
 """
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,26 +36,48 @@ class Faults:
         return any(x > 0 for x in (self.loss, self.duplicate, self.reorder, self.garbage))
 
 
+def packet_identity(buf: bytes) -> bytes:
+    """What a MAVLink 1 or 2 packet says: system, component, message id and payload, without the sequence byte,
+    the checksum and the signature (they change with the traffic sent before it).  Other bytes: all of them."""
+    b = bytes(buf)
+    if len(b) >= 12 and b[0] == 0xFD:  # v2: magic, len, incompat, compat, seq, sys, comp, msgid (3), payload
+        return b[5:10] + b[10:10 + b[1]]
+    if len(b) >= 8 and b[0] == 0xFE:  # v1: magic, len, seq, sys, comp, msgid, payload
+        return b[3:6] + b[6:6 + b[1]]
+    return b
+
+
 def add_faults(conn, faults: Faults, rng: np.random.Generator) -> dict:
-    """Wrap ``conn.write``; returns counters of what was done (dropped, duplicated, reordered, garbage)."""
+    """Wrap ``conn.write``; returns counters of what was done (dropped, duplicated, reordered, garbage).
+    ``rng`` (derived from the scenario's seed) gives the key every packet's own fate is drawn with."""
     write = conn.write
+    key = rng.bytes(32)
+    sent_before: dict[bytes, int] = {}
     held: list[bytes] = []
     count = {"sent": 0, "dropped": 0, "duplicated": 0, "reordered": 0, "garbage": 0}
 
+    def fate(buf) -> np.random.Generator:
+        ident = hashlib.blake2b(packet_identity(buf), digest_size=16).digest()
+        n = sent_before.get(ident, 0)
+        sent_before[ident] = n + 1
+        digest = hashlib.blake2b(ident + n.to_bytes(8, "little"), key=key, digest_size=16).digest()
+        return np.random.default_rng(np.frombuffer(digest, dtype=np.uint32))
+
     def faulty(buf):
         count["sent"] += 1
-        if rng.random() < faults.garbage:
+        r = fate(buf)
+        if r.random() < faults.garbage:
             count["garbage"] += 1
-            write(bytes(rng.integers(0, 256, int(rng.integers(3, 40)), dtype=np.uint8)))
-        if rng.random() < faults.loss:
+            write(bytes(r.integers(0, 256, int(r.integers(3, 40)), dtype=np.uint8)))
+        if r.random() < faults.loss:
             count["dropped"] += 1
             return
-        if rng.random() < faults.reorder and not held:
+        if r.random() < faults.reorder and not held:
             count["reordered"] += 1
             held.append(bytes(buf))
             return
         write(buf)
-        if rng.random() < faults.duplicate:
+        if r.random() < faults.duplicate:
             count["duplicated"] += 1
             write(buf)
         while held:
