@@ -5,10 +5,17 @@ and acceleration (the feed-forward PX4 OFFBOARD and ArduCopter GUIDED both
 take), each stamped with ``time_boot_ms`` on the companion's time base.
 The vehicle collects them into a :class:`StreamedLeg` and flies it with
 :func:`flight.fly.fly`: the reference at any instant is the samples
-interpolated (cubic Hermite in position from the samples' velocities,
-linear in velocity, acceleration and yaw), held at the last sample until
-more arrive, and the stream ends on a sample at rest (zero velocity,
-acceleration and yaw rate), where :func:`~flight.fly.fly` settles as it does at a stop.
+interpolated (:func:`interpolate`: cubic Hermite in position, linear in
+acceleration, that acceleration integrated for the velocity; cubic Hermite
+in yaw from the yaw rates),
+held at the last sample until more arrive, and the stream ends on a sample
+at rest (zero velocity, acceleration and yaw rate), where
+:func:`~flight.fly.fly` settles as it does at a stop.  A jerk-limited
+reference is piecewise cubic, which these reproduce exactly (up to the
+float32 rounding of the message's fields): a lost sample changes the
+reference flown only where a jerk switch lies in the gap it leaves (with
+velocity and yaw interpolated linearly, every lost sample did, by up to
+0.7 mm/s and 0.6 mrad on a demo leg, and the vehicle settled elsewhere).
 
 A position-only setpoint at the place the vehicle already holds is the
 stream keeping the mode alive (PX4 wants one above 2 Hz to enter and stay
@@ -134,13 +141,34 @@ class StreamedLeg:
         k = max(k, 0)
         a, b = ss[k], ss[k + 1]
         h = b.t - a.t
-        u = (tt - a.t) / h
-        h00, h10, h01, h11 = 2 * u**3 - 3 * u**2 + 1, u**3 - 2 * u**2 + u, -2 * u**3 + 3 * u**2, u**3 - u**2
-        p = h00 * a.p + h10 * h * a.v + h01 * b.p + h11 * h * b.v
-        v = (1 - u) * a.v + u * b.v
-        acc = (1 - u) * a.a + u * b.a
-        yaw = wrap_angle(a.yaw + u * wrap_angle(b.yaw - a.yaw))
-        return p, v, acc, yaw, (1 - u) * a.yaw_rate + u * b.yaw_rate, self.pitch
+        tau = tt - a.t
+        p, v, acc = interpolate(a.p, a.v, a.a, b.p, b.v, b.a, h, tau)
+        dyaw, yaw_rate = hermite3(0.0, a.yaw_rate, wrap_angle(b.yaw - a.yaw), b.yaw_rate, h, tau)
+        return p, v, acc, wrap_angle(a.yaw + dyaw), yaw_rate, self.pitch
+
+
+def interpolate(p0, v0, a0, p1, v1, a1, h: float, tau: float):
+    """The reference between two samples ``(p0, v0, a0)`` and ``(p1, v1, a1)`` (each (3,) world SI) ``h`` s
+    apart, at ``tau`` s after the first: ``(p, v, a)`` (3,).  Position: cubic Hermite from the positions and
+    velocities; acceleration: linear between the samples'; velocity: that acceleration integrated from the
+    first sample's.  Each is exact on a constant-jerk piece (what a jerk-limited leg is between its switches),
+    from the values sent (no derivative of float32-rounded positions, which would amplify their rounding)."""
+    u = tau / h
+    h00, h10, h01, h11 = 2 * u**3 - 3 * u**2 + 1, u**3 - 2 * u**2 + u, -2 * u**3 + 3 * u**2, u**3 - u**2
+    p = h00 * p0 + h10 * h * v0 + h01 * p1 + h11 * h * v1
+    v = v0 + a0 * tau + (a1 - a0) * (tau * tau / (2 * h))
+    return p, v, (1 - u) * a0 + u * a1
+
+
+def hermite3(y0: float, r0: float, y1: float, r1: float, h: float, tau: float) -> tuple[float, float]:
+    """Cubic Hermite between ``(y0, r0)`` and ``(y1, r1)`` (value, rate) ``h`` s apart, at ``tau``: value and
+    rate (the polynomial's derivative)."""
+    d = y1 - y0 - r0 * h
+    dr = r1 - r0
+    c2 = (3 * d - dr * h) / h**2
+    c3 = (-2 * d + dr * h) / h**3
+    x = tau
+    return y0 + x * (r0 + x * (c2 + x * c3)), r0 + x * (2 * c2 + x * 3 * c3)
 
 
 class Offboard:

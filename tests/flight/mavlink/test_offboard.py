@@ -33,13 +33,40 @@ def test_streamed_leg_is_exact_on_a_cubic_open_until_a_sample_at_rest_and_held_a
     assert leg.duration == float("inf") and not leg.ended  # no sample at rest yet: fly() must not settle
     p, v, a, yaw, _, pitch = leg.at(0.75)
     assert p[0] == pytest.approx(x(0.75), abs=1e-12) and pitch == 0.2
-    assert v[0] == pytest.approx(0.5 * (3 * 0.25 - 1) + 0.5 * 2.0)  # linear between the samples' velocities
+    assert v[0] == pytest.approx(3 * 0.75**2 - 1, abs=1e-12) and a[0] == pytest.approx(6 * 0.75, abs=1e-12)
     assert not leg.add(_s(10.5, [9, 9, 9]))  # older than the last: a late or repeated packet
     assert leg.add(_s(11.2, [0.5, 0, 0]))  # at rest: the stream has arrived
     assert leg.ended and leg.duration == pytest.approx(1.2)
     p, v, a, *_ = leg.at(5.0)
     assert np.allclose(p, [0.5, 0, 0]) and not v.any() and not a.any()
     assert not leg.add(_s(12.0, [1, 1, 1], [1, 0, 0]))  # nothing joins an ended stream
+
+
+def test_a_lost_sample_on_a_constant_jerk_piece_changes_nothing_the_vehicle_flies():
+    # regression: velocity and yaw were interpolated linearly between samples, so the reference over the gap a
+    # lost sample leaves differed from the one with it (a demo leg: up to 0.7 mm/s, 0.6 mrad), the vehicle
+    # settled at s1 some 30 um elsewhere and the companion's next choice could flip (test_companion)
+    x = lambda t: 0.4 * t**3 - 0.3 * t**2 + 0.2 * t  # noqa: E731  a constant-jerk piece in x and in yaw
+    dx = lambda t: 1.2 * t**2 - 0.6 * t + 0.2  # noqa: E731
+    ddx = lambda t: 2.4 * t - 0.6  # noqa: E731
+
+    def sample(t):
+        return Sample(3.0 + t, np.array([x(t), 0.5 * x(t), 0.1]), np.array([dx(t), 0.5 * dx(t), 0.0]),
+                      np.array([ddx(t), 0.5 * ddx(t), 0.0]), 0.3 + x(t), dx(t))
+
+    def streamed(drop):
+        ts = [k * 0.02 for k in range(11) if k not in drop]
+        leg = StreamedLeg(sample(ts[0]), pitch=0.0)
+        for t in ts[1:]:
+            assert leg.add(sample(t))
+        return leg
+
+    full, gapped = streamed(set()), streamed({4, 5})  # 60 ms without a sample
+    for t in np.arange(0.0, 0.2, 1 / 240):
+        for got, want in zip(gapped.at(t)[:5], full.at(t)[:5]):
+            assert np.allclose(got, want, rtol=0, atol=1e-12)
+        p, v, a, yaw, yaw_rate, _ = full.at(t)
+        assert np.allclose([p[0], v[0], a[0], yaw, yaw_rate], [x(t), dx(t), ddx(t), 0.3 + x(t), dx(t)], rtol=0, atol=1e-12)
 
 
 def _stream_leg(r, leg, dt=0.02, base_ms=5000):
