@@ -99,6 +99,50 @@ def test_the_companion_flies_the_same_views_as_leafnbv_run(tmp_path, run_referen
     assert v.landed and not v.armed and not v.crashed  # landed on the pad by the flavour's LAND mode
 
 
+def _capture_poses(cam) -> np.ndarray:
+    """(N, 4, 4) the camera pose of every capture the vehicle's camera component wrote (its frame files)."""
+    return np.array([np.load(c.path)["cam_to_world"] for _, c in sorted(cam.captures.items())])
+
+
+def test_a_stall_of_the_companion_changes_nothing_the_lossy_link_lets_through(tmp_path, monkeypatch):
+    """Regression: the ArduCopter equivalence failed once under load (views [0, 6, 3, ...] for [0, 4, 6, ...]).
+    The companion's keeper sends HEARTBEATs and hold setpoints on the wall clock, so a stall (a loaded machine)
+    changes how many packets go out; the loss took its fates from one generator in send order, so the same seed
+    then dropped other streamed setpoints, the vehicle flew another reference and settled elsewhere.  Here one
+    of two lossy runs hovers at s1 until the keeper has sent ten more hold setpoints: both capture at the
+    same poses, to the bit."""
+    from leafnbv.flight.mavlink.faults import Faults
+    from leafnbv.scenarios.mavlink.companion import CompanionMission
+
+    stalls = []
+
+    def run(folder: Path, stall: bool):
+        if stall:
+            take_frame = CompanionMission.take_frame
+
+            def stalled(self, view):
+                if self.captures == 0:  # at s1, before the first capture: the keeper's traffic only
+                    n = self.link.setpoints_sent
+                    wait_until(lambda: self.link.setpoints_sent >= n + 10, 30, "ten keep-alive setpoints")
+                    stalls.append(self.link.setpoints_sent - n)
+                return take_frame(self, view)
+
+            monkeypatch.setattr(CompanionMission, "take_frame", stalled)
+        with served(folder, "ardupilot") as (v, port):
+            s = fly_companion(folder, port, faults=Faults(loss=0.1))
+            poses = _capture_poses(v.components[0])
+        monkeypatch.undo()
+        assert s["status"] == "COMPLETED", s["detail"]
+        return s, poses
+
+    quiet, quiet_poses = run(tmp_path / "quiet", stall=False)
+    stalled, stalled_poses = run(tmp_path / "stalled", stall=True)
+    assert len(stalls) == 1 and stalls[0] >= 10  # the keeper's wall-clock traffic went out meanwhile
+    assert quiet["faults"]["companion"]["dropped"] > 0.05 * quiet["faults"]["companion"]["sent"]
+    assert stalled["views"] == quiet["views"] and len(quiet["views"]) >= 5
+    assert stalled_poses.shape == quiet_poses.shape and np.array_equal(stalled_poses, quiet_poses)
+
+
 def _on_tour_leg(v, action, steps: int = 60):
     """Call ``action(v)`` ``steps`` physics steps into the vehicle's second streamed flight (its first tour leg
     for PX4, whose take-off is streamed; the route to s1 for ArduCopter, which takes off on NAV_TAKEOFF)."""
