@@ -306,8 +306,11 @@ class CompanionLink:
         return self.flavour
 
     def command(self, command: int, *params: float, component: int = 1, check: bool = True,
-                required: bool = True) -> int:
-        """COMMAND_LONG with retries until its COMMAND_ACK; the MAV_RESULT (raises when ``required`` and refused)."""
+                required: bool = True, took_effect=None) -> int:
+        """COMMAND_LONG with retries until its COMMAND_ACK; the MAV_RESULT (raises when ``required`` and refused).
+        ``took_effect()``, for a command that must not run twice: when a re-sent copy is refused, True if the
+        first copy did run (its ACK was lost or late), waited for up to ``command_timeout``; it then counts as
+        accepted."""
         p = list(params) + [0.0] * (7 - len(params))
         for attempt in range(self.p.retries + 1):
             with self._cond:
@@ -322,6 +325,14 @@ class CompanionLink:
                 if exc.why != "refused":
                     raise
                 continue
+            if ack[2] != mav.MAV_RESULT_ACCEPTED and attempt > 0 and took_effect is not None:
+                try:
+                    self.wait_for(took_effect, self.p.command_timeout, f"command {command} taking effect",
+                                  check=check)
+                    return mav.MAV_RESULT_ACCEPTED
+                except CompanionStopped as exc:
+                    if exc.why != "refused":
+                        raise
             if ack[2] != mav.MAV_RESULT_ACCEPTED and required:
                 e = mav.enums["MAV_CMD"].get(command)
                 name = e.name.removeprefix("MAV_CMD_") if e is not None else str(command)
@@ -364,7 +375,13 @@ class CompanionLink:
         """MAV_CMD_NAV_TAKEOFF (ArduCopter, GUIDED): climb ``alt`` metres above home; wait until steady at
         ``target`` (3,) ENU."""
         t_begin = self.now()
-        self.command(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0, alt)
+        z0 = float(self.position()[2])
+
+        def climbing() -> bool:  # a re-sent NAV_TAKEOFF is refused once the first copy's climb has begun
+            return self.tel.landed_state in (mav.MAV_LANDED_STATE_IN_AIR, mav.MAV_LANDED_STATE_TAKEOFF) or \
+                float(self.position()[2]) > z0 + 0.01
+
+        self.command(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0, alt, took_effect=climbing)
         self.wait_steady(np.asarray(target, float), t_begin, 0.0)
 
     def land(self) -> None:

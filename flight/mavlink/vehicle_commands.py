@@ -94,6 +94,10 @@ def _run(v, m, c: int, is_int: bool) -> int:
             if v.behaviour != Behaviour.GUIDED:
                 v.statustext(SEVERITY_WARNING, "take-off needs GUIDED")
                 return TEMP_REJECTED
+            if not v.landed:  # Mode::do_user_takeoff: "can't takeoff again!", MAV_RESULT_FAILED (a re-sent
+                # NAV_TAKEOFF whose first copy's ACK was late must not restart the climb from mid-air)
+                v.statustext(SEVERITY_WARNING, "take-off refused: already flying")
+                return mav.MAV_RESULT_FAILED
             alt = None if math.isnan(z) or z <= 0 else float(z)
         ok = v.pilot.request_takeoff(alt)
         if not ok:
