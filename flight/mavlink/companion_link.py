@@ -403,9 +403,13 @@ class CompanionLink:
         r = Rotation.from_quat(q).as_matrix()
         return float(np.arctan2(r[1, 0], r[0, 0]))
 
-    def wait_steady(self, target, t_begin: float, min_time: float) -> None:
+    def wait_steady(self, target, t_begin: float, min_time: float, reference_s: float | None = None) -> None:
         """Wait until telemetry after ``t_begin`` (vehicle s) has held within the settle tolerances of ``target``
-        for the settle dwell and margin, ``min_time`` s after ``t_begin`` at the earliest."""
+        for the settle dwell and margin, ``min_time`` s after ``t_begin`` at the earliest.  ``reference_s``: the
+        streamed reference's duration; the steadiness then counts only once it has ended on the vehicle's own
+        clock (from the first report that moved), as the vehicle's settling does: a vehicle already within
+        the tolerances while its reference still moves (a slow final approach, a heading still turning) is
+        not there yet, and a capture then would be taken while it moves, at a pose that depends on timing."""
         need = self.fp.dwell + self.p.settle_margin
 
         def settled():
@@ -418,6 +422,10 @@ class CompanionLink:
                     steady_from = t
                 else:
                     break
+            if steady_from is not None and reference_s is not None:
+                moved = next((t for t, q, _ in pos if not np.array_equal(q, pos[0][1])), None)
+                if moved is not None:  # (a reference that moves nothing but the heading may not show)
+                    steady_from = max(steady_from, moved + reference_s)
             return steady_from is not None and pos[-1][0] - steady_from >= need
 
         self.wait_for(settled, self.p.flight_timeout, "settling at the end of the reference")
@@ -486,7 +494,7 @@ class CompanionLink:
             self.hold = ("sample", stamps[-1], np.array(end_ref[0]), float(end_ref[3]))
             self.streaming = False
         self.t_stream = stamps[-1]
-        self.wait_steady(np.asarray(end_ref[0], float), t_start, total)
+        self.wait_steady(np.asarray(end_ref[0], float), t_start, total, reference_s=total)
         if log_legs is not None or t_begin != t_start:
             return self.log_since(legs if log_legs is None else log_legs, t_begin)
         return self._log(legs, ref, t_begin, total)

@@ -59,3 +59,27 @@ def test_the_companion_takes_off_once_when_the_first_take_off_ack_is_lost(rig):
     assert lost == [mav.MAV_RESULT_ACCEPTED]
     assert (mav.MAV_CMD_NAV_TAKEOFF, mav.MAV_RESULT_FAILED) in [(c, res) for _, c, res in link.tel.acks]  # the retry
     assert len(r.v.path) == 1 and abs(r.position()[2] - 0.25) < 0.01  # climbed once, to the height asked for
+
+
+def test_a_streamed_flight_is_over_only_once_its_reference_has_ended_on_the_vehicle(rig):
+    # regression: the companion judged arrival on position and speed alone, so a reference whose heading still
+    # turned after its position had arrived (or a slow final approach) counted as arrived while the vehicle was
+    # still flying it; the capture that followed was rendered mid-turn, at a pose that depended on timing
+    from leafnbv.flight.trajectory import Limits, Waypoint, plan_leg
+
+    r = rig(speed=1.0)  # paced: the vehicle's clock is the wall clock, so "still flying" lasts long enough to see
+    link = CompanionLink(r.gcs, 1, ORIGIN)
+    try:
+        link.connect(10)
+        link.set_mode(Behaviour.GUIDED)
+        link.arm()
+        link.take_off(0.25, np.array([0.0, 0.0, 0.25]))
+        here, yaw0 = link.position(), link._yaw_now()
+        turn = plan_leg(Waypoint(here, yaw0, 0.0), Waypoint(here + [0.02, 0, 0], yaw0 + 1.5, 0.0), Limits(0.5, 1.0, 4.0, 1.5))
+        assert turn._ang.duration > turn._pos.duration + 0.5  # the heading turns on after the position arrives
+        link.fly([turn])
+        flying, yaw = r.v.offboard.flying, r.v.pilot.current_yaw()
+    finally:
+        link.close()
+    assert not flying and r.v.offboard.flights == 1  # the vehicle had finished the streamed flight
+    assert abs(np.angle(np.exp(1j * (yaw - (yaw0 + 1.5))))) < 0.02  # and turned to the heading asked for
