@@ -424,7 +424,7 @@ class CompanionLink:
                     break
             if steady_from is not None and reference_s is not None:
                 moved = next((t for t, q, _ in pos if not np.array_equal(q, pos[0][1])), None)
-                if moved is not None:  # (a reference that moves nothing but the heading may not show)
+                if moved is not None:  # None: no report has moved (a heading-only turn may not show in them)
                     steady_from = max(steady_from, moved + reference_s)
             return steady_from is not None and pos[-1][0] - steady_from >= need
 

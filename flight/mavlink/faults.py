@@ -15,6 +15,7 @@ an idle machine.  Re-sending the same packet draws a fresh fate.
 from __future__ import annotations
 
 import hashlib
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
@@ -47,19 +48,26 @@ def packet_identity(buf: bytes) -> bytes:
     return b
 
 
+REMEMBERED = 65536
+"""Distinct packets whose copies are counted (the least recently sent forgotten first): bounds the memory of a
+long run; only a packet repeated after this many others would draw its first copy's fate again."""
+
+
 def add_faults(conn, faults: Faults, rng: np.random.Generator) -> dict:
     """Wrap ``conn.write``; returns counters of what was done (dropped, duplicated, reordered, garbage).
     ``rng`` (derived from the scenario's seed) gives the key every packet's own fate is drawn with."""
     write = conn.write
     key = rng.bytes(32)
-    sent_before: dict[bytes, int] = {}
+    sent_before: OrderedDict[bytes, int] = OrderedDict()
     held: list[bytes] = []
     count = {"sent": 0, "dropped": 0, "duplicated": 0, "reordered": 0, "garbage": 0}
 
     def fate(buf) -> np.random.Generator:
         ident = hashlib.blake2b(packet_identity(buf), digest_size=16).digest()
-        n = sent_before.get(ident, 0)
+        n = sent_before.pop(ident, 0)
         sent_before[ident] = n + 1
+        if len(sent_before) > REMEMBERED:
+            sent_before.popitem(last=False)
         digest = hashlib.blake2b(ident + n.to_bytes(8, "little"), key=key, digest_size=16).digest()
         return np.random.default_rng(np.frombuffer(digest, dtype=np.uint32))
 

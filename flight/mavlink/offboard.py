@@ -7,10 +7,9 @@ The vehicle collects them into a :class:`StreamedLeg` and flies it with
 :func:`flight.fly.fly`: the reference at any instant is the samples
 interpolated (:func:`interpolate`: cubic Hermite in position, linear in
 acceleration, that acceleration integrated for the velocity; cubic Hermite
-in yaw from the yaw rates),
-held at the last sample until more arrive, and the stream ends on a sample
-at rest (zero velocity, acceleration and yaw rate), where
-:func:`~flight.fly.fly` settles as it does at a stop.  A jerk-limited
+in yaw from the yaw rates), held at the last sample until more arrive, and
+the stream ends on a sample at rest (zero velocity, acceleration and yaw
+rate), where :func:`~flight.fly.fly` settles as it does at a stop.  A jerk-limited
 reference is piecewise cubic, which these reproduce exactly (up to the
 float32 rounding of the message's fields): a lost sample changes the
 reference flown only where a jerk switch lies in the gap it leaves (with
