@@ -86,4 +86,3 @@ def test_packet_identity_ignores_the_sequence_byte_and_checksum_only():
     assert a != b and a[4] != b[4]  # the sequence byte (and so the checksum) differ
     assert packet_identity(a) == packet_identity(b) != packet_identity(c)
     assert packet_identity(b"\x01\x02garbage") == b"\x01\x02garbage"
-
