@@ -306,8 +306,11 @@ class CompanionLink:
         return self.flavour
 
     def command(self, command: int, *params: float, component: int = 1, check: bool = True,
-                required: bool = True) -> int:
-        """COMMAND_LONG with retries until its COMMAND_ACK; the MAV_RESULT (raises when ``required`` and refused)."""
+                required: bool = True, took_effect=None) -> int:
+        """COMMAND_LONG with retries until its COMMAND_ACK; the MAV_RESULT (raises when ``required`` and refused).
+        ``took_effect()``, for a command that must not run twice: when a re-sent copy is refused, True if the
+        first copy did run (its ACK was lost or late), waited for up to ``command_timeout``; it then counts as
+        accepted."""
         p = list(params) + [0.0] * (7 - len(params))
         for attempt in range(self.p.retries + 1):
             with self._cond:
@@ -322,6 +325,14 @@ class CompanionLink:
                 if exc.why != "refused":
                     raise
                 continue
+            if ack[2] != mav.MAV_RESULT_ACCEPTED and attempt > 0 and took_effect is not None:
+                try:
+                    self.wait_for(took_effect, self.p.command_timeout, f"command {command} taking effect",
+                                  check=check)
+                    return mav.MAV_RESULT_ACCEPTED
+                except CompanionStopped as exc:
+                    if exc.why != "refused":
+                        raise
             if ack[2] != mav.MAV_RESULT_ACCEPTED and required:
                 e = mav.enums["MAV_CMD"].get(command)
                 name = e.name.removeprefix("MAV_CMD_") if e is not None else str(command)
@@ -364,7 +375,13 @@ class CompanionLink:
         """MAV_CMD_NAV_TAKEOFF (ArduCopter, GUIDED): climb ``alt`` metres above home; wait until steady at
         ``target`` (3,) ENU."""
         t_begin = self.now()
-        self.command(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0, alt)
+        z0 = float(self.position()[2])
+
+        def climbing() -> bool:  # a re-sent NAV_TAKEOFF is refused once the first copy's climb has begun
+            return self.tel.landed_state in (mav.MAV_LANDED_STATE_IN_AIR, mav.MAV_LANDED_STATE_TAKEOFF) or \
+                float(self.position()[2]) > z0 + 0.01
+
+        self.command(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0, alt, took_effect=climbing)
         self.wait_steady(np.asarray(target, float), t_begin, 0.0)
 
     def land(self) -> None:
@@ -386,9 +403,13 @@ class CompanionLink:
         r = Rotation.from_quat(q).as_matrix()
         return float(np.arctan2(r[1, 0], r[0, 0]))
 
-    def wait_steady(self, target, t_begin: float, min_time: float) -> None:
+    def wait_steady(self, target, t_begin: float, min_time: float, reference_s: float | None = None) -> None:
         """Wait until telemetry after ``t_begin`` (vehicle s) has held within the settle tolerances of ``target``
-        for the settle dwell and margin, ``min_time`` s after ``t_begin`` at the earliest."""
+        for the settle dwell and margin, ``min_time`` s after ``t_begin`` at the earliest.  ``reference_s``: the
+        streamed reference's duration; the steadiness then counts only once it has ended on the vehicle's own
+        clock (from the first report that moved), as the vehicle's settling does: a vehicle already within
+        the tolerances while its reference still moves (a slow final approach, a heading still turning) is
+        not there yet, and a capture then would be taken while it moves, at a pose that depends on timing."""
         need = self.fp.dwell + self.p.settle_margin
 
         def settled():
@@ -401,6 +422,10 @@ class CompanionLink:
                     steady_from = t
                 else:
                     break
+            if steady_from is not None and reference_s is not None:
+                moved = next((t for t, q, _ in pos if not np.array_equal(q, pos[0][1])), None)
+                if moved is not None:  # None: no report has moved (a heading-only turn may not show in them)
+                    steady_from = max(steady_from, moved + reference_s)
             return steady_from is not None and pos[-1][0] - steady_from >= need
 
         self.wait_for(settled, self.p.flight_timeout, "settling at the end of the reference")
@@ -469,7 +494,7 @@ class CompanionLink:
             self.hold = ("sample", stamps[-1], np.array(end_ref[0]), float(end_ref[3]))
             self.streaming = False
         self.t_stream = stamps[-1]
-        self.wait_steady(np.asarray(end_ref[0], float), t_start, total)
+        self.wait_steady(np.asarray(end_ref[0], float), t_start, total, reference_s=total)
         if log_legs is not None or t_begin != t_start:
             return self.log_since(legs if log_legs is None else log_legs, t_begin)
         return self._log(legs, ref, t_begin, total)
