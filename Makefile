@@ -15,7 +15,8 @@ demo: $(STAMP)
 
 # The suite on every core and one more (pytest-xdist; JOBS=0 runs it in this one process), the 25 slowest tests listed at the end.
 # One worker more than the machine has cores: many tests wait on sockets, subprocesses and a vehicle's clock
-# (630 tests: 4 min 25-28 s with 3 workers on 2 quiet cores, CPU-bound: 473 CPU-s in 269 s of wall).
+# (646 tests: 5 min 18 s with 3 workers on 2 quiet cores, CPU-bound: 582 CPU-s; the same tree took 6 min 20 s
+# half an hour later on the same, busier host).
 JOBS ?= $(shell echo $$(( $$(nproc 2>/dev/null || echo 1) + 1 )))
 test: $(STAMP)
 	$(PY) -m pytest -q -n $(JOBS) --dist worksteal --durations=25
