@@ -3,11 +3,11 @@
 :class:`SimWorld` owns exactly one pybullet client and passes its
 ``physicsClientId`` on every call; it is a context manager that always
 disconnects.  :meth:`SimWorld.load_plant` takes a whole labelled scan and
-loads one static body per leaf (double-sided OBJ, concave triangle-mesh
-collision), one per other plant organ (stems, crown, flowers, berries), one
-per scene object (class 7: pot, supports, other; class 6 background only if
-asked), and a ground plane at the table's height (or the scan's lowest
-point).  Leaves are meshed by :mod:`leafnbv.sim.plant.meshing`; organs and
+loads one static body per leaf (a double-sided OBJ for the renderer, its
+one-sided triangles for concave triangle-mesh collision), one per other
+plant organ (stems, crown, flowers, berries), one per scene object (class 7:
+pot, supports, other; class 6 background only if asked), and a ground plane
+at the table's height (or the scan's lowest point).  Leaves are meshed by :mod:`leafnbv.sim.plant.meshing`; organs and
 scene objects are built of small closed blobs on a voxel grid.  ``body_leaf``
 maps a body uid to its dense leaf index (-1 for everything that is not a
 leaf), which is how segmentation pixels are labelled: scene bodies occlude
