@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 
 from leafnbv.scenarios.config.mission import load_scenario
-from leafnbv.scenarios.mission.loop import run_mission
+from leafnbv.scenarios.mission.session import run_mission
 from leafnbv.scenarios.config.plants import load_cloud
 from leafnbv.scenarios.cli.dispatch import run_scenario
 from leafnbv.scenarios.viz.mission_rrd import flight_steps, log_mission

@@ -21,7 +21,7 @@ import time
 from leafnbv import SCENARIOS_DIR
 from leafnbv.scenarios.config.mission import load_scenario
 from leafnbv.scenarios.config.plants import load_cloud
-from leafnbv.scenarios.mission.loop import run_mission
+from leafnbv.scenarios.mission.session import run_mission
 from leafnbv.scenarios.mission.outputs import summary
 
 PLANTS = {"A": [], "B": ['plant.file=""', 'plant.cultivar="B"', "plant.stage=9", "plant.seed=0"]}

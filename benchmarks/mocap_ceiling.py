@@ -24,7 +24,7 @@ from leafnbv import SCENARIOS_DIR
 from leafnbv.scenarios.config.mission import load_scenario
 from leafnbv.scenarios.config.plants import load_cloud
 from leafnbv.scenarios.evaluation.fixed_density import fixed_density_f1
-from leafnbv.scenarios.mission.loop import run_mission
+from leafnbv.scenarios.mission.session import run_mission
 from leafnbv.scenarios.mission.setup import flown_reconstruction
 from leafnbv.scenarios.mission.planning import REFERENCE_VOXEL
 from leafnbv.sim.state_estimate import PoseEstimator, pose_error

@@ -1,6 +1,6 @@
 """The flown fidelity: each action flies the routed legs in pybullet, captures, and is charged what was flown.
 
-An episode is a closed-loop mission (:func:`~leafnbv.scenarios.mission.loop.mission_session`, the same
+An episode is a closed-loop mission (:func:`~leafnbv.scenarios.mission.session.mission_session`, the same
 set-up ``leafnbv run`` flies): at reset the world is built, the vehicle takes off from its pad and
 captures at s1; a step is :meth:`Mission.go <leafnbv.scenarios.mission.loop.Mission.go>` (Ruckig legs
 flown by the geometric controller, the flown length charged) then :meth:`Mission.observe` (the depth
@@ -126,7 +126,7 @@ class FlownRunner:
         return self._world
 
     def episode(self, spec: dict, budget, reward: str) -> "FlownEpisode":
-        from leafnbv.scenarios.mission.loop import mission_session
+        from leafnbv.scenarios.mission.session import mission_session
 
         self.end_episode()
         s = self.scenario_for(spec, budget)

@@ -1,7 +1,7 @@
 """``leafnbv mavlink companion``: online RH-CIG (any ``planner.method``) as a companion computer over MAVLink.
 
 The companion is the mission loop of ``leafnbv run``
-(:func:`~leafnbv.scenarios.mission.loop.run_mission`, the one tour loop)
+(:func:`~leafnbv.scenarios.mission.session.run_mission`, the one tour loop)
 whose :class:`~leafnbv.scenarios.mission.loop.Mission` moves a vehicle over
 a MAVLink link instead of a pybullet body, and takes its frames from the
 vehicle's camera component instead of rendering them:
@@ -178,7 +178,7 @@ def companion(scenario_path, connect: str, out: Path, overrides=(), faults: Faul
     from leafnbv.scenarios.config.mission import load_scenario
     from leafnbv.scenarios.config.plants import load_cloud
     from leafnbv.scenarios.mavlink.scan import origin_of
-    from leafnbv.scenarios.mission.loop import run_mission
+    from leafnbv.scenarios.mission.session import run_mission
     from leafnbv.scenarios.mission.outputs import clear_outputs, write_final, write_partial, write_timings
     from leafnbv.scenarios.mission.writer_lock import mission_folder
 

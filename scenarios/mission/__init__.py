@@ -4,6 +4,6 @@
 writes a mission's folder; :mod:`~leafnbv.scenarios.mission.run` runs a scenario file into a folder.
 """
 
-from leafnbv.scenarios.mission.loop import run_mission
+from leafnbv.scenarios.mission.session import run_mission
 
 __all__ = ["run_mission"]

@@ -31,8 +31,6 @@ if the scenario says so (``[pad] charge``).
 from __future__ import annotations
 
 import dataclasses
-import time
-from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Callable
@@ -47,13 +45,12 @@ from leafnbv.planner.tour import TourParts, run_tour
 from leafnbv.scenarios.config.mission import MissionScenario
 from leafnbv.scenarios.evaluation.incremental import GrowingReconstruction
 from leafnbv.flight.battery import LEVEL_NAMES
-from leafnbv.scenarios.mission.affordable import check_first_view
 from leafnbv.scenarios.mission.energy import EnergyAccount
 from leafnbv.scenarios.mission.geometry import MissionGeometry
 from leafnbv.scenarios.mission.planning import start_planner, truth_reference
 from leafnbv.scenarios.mission.reconstruction import RECON_VOXEL, FlownReconstruction
 from leafnbv.scenarios.mission.record import MissionRecord, MissionScene, MissionStatus, Step, Transit
-from leafnbv.scenarios.mission.setup import flown_reconstruction, prepare
+from leafnbv.scenarios.mission.setup import flown_reconstruction
 from leafnbv.sim.camera import Intrinsics, NoiseModel, render
 from leafnbv.sim.plant.cloud import OTHER, TABLE, PlantCloud, planner_model_of
 from leafnbv.sim.quadrotor import QuadrotorBody
@@ -61,6 +58,7 @@ from leafnbv.scenarios.model_sources.model import PlannerBelief
 from leafnbv.sim.renderer import WorldRenderer
 from leafnbv.sim.state_estimate import PoseEstimator
 from leafnbv.sim.world import SimWorld
+
 
 def intrinsics_of(s: MissionScenario) -> Intrinsics:
     return s.camera.intrinsics()
@@ -336,93 +334,3 @@ def fly_tour(m: Mission, choose) -> None:
         m.fly_home()
     with rec.outcome.timings.part("reconstruction"):
         rec.seen.final = m.pipeline.cloud()
-
-
-@dataclass(eq=False)
-class MissionSession:
-    """A mission ready to tour: the vehicle has taken off and hovers at s1 (``mission`` None when it could
-    not: an unsafe s1 or a failed take-off, the record's status says which).  ``cost`` (M, M) is what the
-    chooser charges, in the budget's unit (routed metres or expected watt-hours, inflated by
-    ``reserve_margin``), ``blocked`` the views not flown to, ``choose`` the scenario's policy as the tour
-    loop's chooser (None without a mission)."""
-
-    rec: MissionRecord
-    mission: Mission | None
-    cost: np.ndarray
-    blocked: frozenset[int]
-    choose: Callable | None = None
-
-    def problem(self):
-        """The planner's problem now (its belief's model and predictions, the mission's budget and costs)."""
-        return self.mission.planner.problem(self.rec.setup.cands, self.rec.setup.budget, self.cost)
-
-
-@contextmanager
-def mission_session(s: MissionScenario, cloud: PlantCloud, on_step=None, progress: bool = True, on_start=None,
-                    make_mission=None, world: SimWorld | None = None):
-    """Set up one closed-loop mission on the full labelled ``cloud`` and take off: yields a
-    :class:`MissionSession` while its world is open.  ``on_start(record)`` once the record exists (so a
-    caller still has it if the mission is stopped), ``on_step(record)`` after every capture;
-    ``make_mission`` as :func:`start_in_world` takes it (the battery is then the vehicle's, not modelled
-    here: no energy account).  ``world``: a :class:`SimWorld` already holding ``cloud``'s plant (loaded by
-    :meth:`SimWorld.load_plant`) to fly in instead of building one; the session takes its vehicle out of it
-    again at the end and leaves it open."""
-    t0 = time.perf_counter()
-    known, geo, rec, routed, takeoff_cost, landing_cost = prepare(s, cloud)
-    # with take-off and landing charged, s1 itself may not be affordable
-    check_first_view(s, geo, rec.setup.budget, (takeoff_cost, landing_cost), rec.setup.budget_unit)
-    rec.outcome.timings.geometry = time.perf_counter() - t0
-    if on_start:
-        on_start(rec)
-    cost = routed * (1.0 + s.planner.reserve_margin)
-    blocked = frozenset(rec.setup.unsafe_views)
-    if geo.cands.start in rec.setup.unsafe_views:
-        rec.outcome.end(MissionStatus.UNSAFE_START, geo.s1_note)
-        rec.outcome.timings.setup = time.perf_counter() - t0
-        yield MissionSession(rec, None, cost, blocked)
-        return
-    if world is not None and (world.plant is None or world.vehicle_uid is not None):
-        raise ValueError("mission_session: a given world must hold the plant and no vehicle")
-    with (nullcontext(world) if world is not None else SimWorld()) as world, _vehicle_removed(world):
-        if world.plant is None:
-            with rec.outcome.timings.part("world"):
-                world.load_plant(cloud, progress=progress)
-        body = energy = None
-        if make_mission is None:
-            pad = geo.pad  # landed on the home pad beside the plant
-            body = QuadrotorBody(world, geo.vehicle, pad.position, pad.yaw, wind=s.flight.wind(),
-                                 rng=np.random.default_rng([s.seed, 1]))
-            body.set_gimbal(pad.pitch)  # level on the pad; the take-off turns it to s1's pitch
-            energy = EnergyAccount(s.battery.monitor(geo.vehicle), s.battery.think_factor)
-        m, choose = start_in_world(s, cloud, known, geo, rec, routed, landing_cost, world, body, energy, on_step,
-                                   make_mission=make_mission)
-        rec.outcome.timings.setup = time.perf_counter() - t0
-        log = m.transit("takeoff", geo.takeoff())  # settles at s1
-        if log.status != OK:
-            rec.outcome.end(MissionStatus(log.status.value), f"taking off: {log.hit}")
-            yield MissionSession(rec, None, cost, blocked)
-            return
-        m.arrived(log, 0.0, 0.0, flown=0.0)  # the take-off is reported on its own
-        yield MissionSession(rec, m, cost, blocked, choose)
-
-
-@contextmanager
-def _vehicle_removed(world: SimWorld):
-    """Takes the vehicle added inside the block out of ``world`` again (a reused world starts empty)."""
-    try:
-        yield
-    finally:
-        if world.client is not None and world.vehicle_uid is not None:
-            world.pb.removeBody(world.vehicle_uid, physicsClientId=world.client)
-            world.vehicle_uid = None
-
-
-def run_mission(s: MissionScenario, cloud: PlantCloud, on_step=None, progress: bool = True,
-                on_start=None, make_mission=None) -> MissionRecord:
-    """Fly one closed-loop mission on the full labelled ``cloud``; ``on_start(record)`` once the record exists
-    (so a caller still has it if the mission is stopped), ``on_step(record)`` after every capture;
-    ``make_mission`` as :func:`mission_session` takes it."""
-    with mission_session(s, cloud, on_step, progress, on_start, make_mission) as session:
-        if session.mission is not None:
-            fly_tour(session.mission, session.choose)
-    return session.rec

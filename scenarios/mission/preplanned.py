@@ -3,7 +3,7 @@
 What the MAVLink scan uploads (:mod:`~leafnbv.scenarios.mavlink.scan`): the
 same candidates, vehicle, routed costs and model source as the closed loop
 (``planner.model``: the geometry comes from what the planner knows, as in
-:func:`~leafnbv.scenarios.mission.loop.run_mission`), the same visibility
+:func:`~leafnbv.scenarios.mission.session.run_mission`), the same visibility
 model (``visibility.model``: HPR, or rendering), and the same tour loop
 (:mod:`leafnbv.planner.tour`), charged with routed lengths instead of flown
 ones.  With ``truth`` or ``prior`` each view observes what the planner

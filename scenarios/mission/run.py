@@ -59,7 +59,7 @@ def _close_summary(s, out: Path, rec, status, detail: str) -> None:
 
 
 def _fly_into(s: MissionScenario, out: Path, rrd, spawn, progress, on_start) -> dict:
-    from leafnbv.scenarios.mission.loop import run_mission
+    from leafnbv.scenarios.mission.session import run_mission
     from leafnbv.scenarios.mission.outputs import write_final, write_partial, write_timings
 
     cloud = load_cloud(s.plant)

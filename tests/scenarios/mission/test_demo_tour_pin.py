@@ -11,7 +11,7 @@ import pytest
 from leafnbv import SCENARIOS_DIR
 from leafnbv.scenarios.config.mission import load_scenario
 from leafnbv.scenarios.mavlink.scan import plan_scan
-from leafnbv.scenarios.mission.loop import run_mission
+from leafnbv.scenarios.mission.session import run_mission
 from leafnbv.scenarios.config.plants import load_cloud
 
 DEMO = SCENARIOS_DIR / "demo.toml"

@@ -8,7 +8,7 @@ import pytest
 from leafnbv import SCENARIOS_DIR
 from leafnbv.scenarios.cli.main import main
 from leafnbv.scenarios.config import load_scenario
-from leafnbv.scenarios.mission.loop import run_mission
+from leafnbv.scenarios.mission.session import run_mission
 from leafnbv.scenarios.config.plants import load_cloud
 from leafnbv.scenarios.sweep.driver import run_grid
 from leafnbv.scenarios.sweep.spec import load_sweep

@@ -12,7 +12,7 @@ import pytest
 
 from leafnbv import SCENARIOS_DIR
 from leafnbv.scenarios.config.mission import load_scenario
-from leafnbv.scenarios.mission.loop import run_mission
+from leafnbv.scenarios.mission.session import run_mission
 from leafnbv.scenarios.mission.outputs import write_final
 from leafnbv.scenarios.config.plants import load_cloud
 from leafnbv.scenarios.viz.mission_png import build
