@@ -1,8 +1,8 @@
 """The flown fidelity: each action flies the routed legs in pybullet, captures, and is charged what was flown.
 
 An episode is a closed-loop mission (:func:`~leafnbv.scenarios.mission.session.mission_session`, the same
-set-up ``leafnbv run`` flies): at reset the world is built, the vehicle takes off from its pad and
-captures at s1; a step is :meth:`Mission.go <leafnbv.scenarios.mission.loop.Mission.go>` (Ruckig legs
+set-up ``leafnbv run`` flies): at reset the world is built (or, on the plant of the last episode, its world
+reused), the vehicle takes off from its pad and captures at s1; a step is :meth:`Mission.go <leafnbv.scenarios.mission.loop.Mission.go>` (Ruckig legs
 flown by the geometric controller, the flown length charged) then :meth:`Mission.observe` (the depth
 camera's frame matched into the planner's belief).  The chooser's costs are the mission's routed costs
 inflated by ``reserve_margin``, the budget left :meth:`Mission.budget_left`.  When nothing is
