@@ -13,6 +13,7 @@ from __future__ import annotations
 import importlib.util
 import sys
 import types
+from pathlib import Path
 
 MODULE = "open3d.visualization.draw_plotly"
 PUBLIC = ("get_plotly_fig", "draw_plotly", "draw_plotly_server")
@@ -26,7 +27,7 @@ def _real() -> types.ModuleType:
         return stub
     import open3d.visualization as vis
 
-    path = vis.__file__.rsplit("/", 1)[0] + "/draw_plotly.py"
+    path = Path(vis.__file__).with_name("draw_plotly.py")
     spec = importlib.util.spec_from_file_location(MODULE, path)
     module = importlib.util.module_from_spec(spec)
     sys.modules[MODULE] = module

@@ -85,10 +85,10 @@ class FlownRunner:
         self._world = None
         self._world_key: str | None = None
 
-    def cloud(self, spec: dict):
+    def cloud(self, spec: dict, key: str | None = None):
         """The :class:`~leafnbv.sim.plant.cloud.PlantCloud` of pool plant ``spec`` (read-only arrays, shared
-        by the episodes on it)."""
-        key = _cloud_key(spec)
+        by the episodes on it); ``key`` its :func:`_cloud_key` when the caller has it."""
+        key = _cloud_key(spec) if key is None else key
         hit = self._clouds.get(key)
         if hit is None:
             if len(self._clouds) >= CLOUD_CACHE:
@@ -108,17 +108,17 @@ class FlownRunner:
         return dataclasses.replace(self.base, plant=plant,
                                    planner=dataclasses.replace(self.base.planner, budget=budget))
 
-    def world(self, spec: dict):
+    def world(self, spec: dict, key: str | None = None):
         """The pybullet world of pool plant ``spec``, built once while episodes stay on that plant (building it
         was a quarter of a flown reset); another plant's replaces it."""
-        key = _cloud_key(spec)
+        key = _cloud_key(spec) if key is None else key
         if self._world is None or key != self._world_key:
             from leafnbv.sim.world import SimWorld
 
             self._close_world()
             world = SimWorld()
             try:
-                world.load_plant(self.cloud(spec))
+                world.load_plant(self.cloud(spec, key))
             except BaseException:
                 world.close()
                 raise
@@ -131,8 +131,9 @@ class FlownRunner:
         self.end_episode()
         s = self.scenario_for(spec, budget)
         self._stack = ExitStack()
-        session = self._stack.enter_context(mission_session(s, self.cloud(spec), progress=False,
-                                                            world=self.world(spec)))
+        key = _cloud_key(spec)  # once: a file plant's key stats the file
+        session = self._stack.enter_context(mission_session(s, self.cloud(spec, key), progress=False,
+                                                            world=self.world(spec, key)))
         if session.mission is None:
             status = session.rec.outcome.status
             self.end_episode()
