@@ -114,7 +114,7 @@ def build(rec):
                 # plan: low points first (the canopy on top); elevation: far points (large y) first
                 order = np.argsort(pts[:, 2]) if j == 1 else np.argsort(-pts[:, 1])
                 c = col[order] if isinstance(col, np.ndarray) else col
-                ax.scatter(pts[order, i], pts[order, j], s=0.25, c=c, linewidths=0, rasterized=True)
+                ax.scatter(pts[order, i], pts[order, j], s=0.25, c=c, linewidths=0)
         if len(flown):
             ax.plot(flown[:, i], flown[:, j], lw=0.8, c=FLOWN)
         if len(ref):  # on top, dashed: the two lie within millimetres
