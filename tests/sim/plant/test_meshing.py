@@ -155,7 +155,8 @@ def test_leaves_are_meshed_in_parallel_into_the_same_cache(tmp_path):
     from leafnbv.sim.plant.mesh_cache import mesh_leaves
 
     leaves = [curved_leaf(s)[0] for s in range(5)]
-    poisson = dataclasses.replace(MeshParams.render(), method="poisson")  # the pool serves Poisson only
+    # the pool serves Poisson only; depth 6 is enough to tell two pools' meshes apart (depth 9 took 4x longer)
+    poisson = dataclasses.replace(MeshParams.render(), method="poisson", depth=6)
     par = mesh_leaves(leaves, poisson, tmp_path / "a", workers=2)
     one = mesh_leaves(leaves, poisson, tmp_path / "b", workers=1)
     for x, y in zip(par, one):
@@ -169,11 +170,12 @@ def test_a_damaged_cache_entry_is_discarded_with_a_warning_and_rebuilt(tmp_path,
     from leafnbv.cachefile import CacheWarning
 
     pts, _ = curved_leaf(2)
-    first = mesh_leaf_cached(pts, cache_dir=tmp_path)
+    shallow = MeshParams(depth=6)  # the entry's damage is the case, not the surface (depth 9 took 3 s a mesh)
+    first = mesh_leaf_cached(pts, shallow, cache_dir=tmp_path)
     (entry,) = (tmp_path / "meshes").glob("*.npz")
     entry.write_bytes(entry.read_bytes()[:cut])
     with pytest.warns(CacheWarning, match=r"damaged cache entry .*\.npz.*discarded"):
-        again = mesh_leaf_cached(pts, cache_dir=tmp_path)
+        again = mesh_leaf_cached(pts, shallow, cache_dir=tmp_path)
     assert np.array_equal(again.triangles, first.triangles)
     with np.load(entry) as z:  # rewritten whole
         assert np.array_equal(z["triangles"], first.triangles)
