@@ -64,27 +64,56 @@ def _tour_flown(rows) -> float:
     return sum(float(r["flown_m"]) for r in rows if r["view"] != "")
 
 
-@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
-def test_the_companion_flies_the_same_views_as_leafnbv_run(tmp_path, run_reference, flavour):
-    """Equivalence: same views in the same order, F1 within 0.01, flown length within 2 %.  In the PX4 run the
-    camera drops the third capture's CAMERA_IMAGE_CAPTURED: the companion asks for it again by index; in the
-    ArduCopter run the companion loses 10 % of what it sends (``--loss``): commands are retried, the stream
-    interpolated over the gaps.  Neither changes the mission."""
-    from leafnbv.flight.mavlink.faults import Faults
+def _capture_poses(cam) -> np.ndarray:
+    """(N, 4, 4) the camera pose of every capture the vehicle's camera component wrote (its frame files)."""
+    return np.array([np.load(c.path)["cam_to_world"] for _, c in sorted(cam.captures.items())])
 
-    ref, ref_rows = run_reference
+
+def _fly_lossy(folder: Path, flavour: str, stall=None) -> dict:
+    """The companion against a served ``flavour``: for PX4 the camera drops the third capture's
+    CAMERA_IMAGE_CAPTURED, for ArduCopter the companion loses 10 % of what it sends.  ``stall`` (or None) is
+    installed as ``CompanionMission.take_frame`` for the flight.  Returns the companion's summary, the
+    vehicle, its camera component, and the camera pose of every capture."""
+    from leafnbv.flight.mavlink.faults import Faults
+    from leafnbv.scenarios.mavlink.companion import CompanionMission
 
     def drop_third(v):
         if flavour == "px4":
             v.components[0].drop = {3}
 
-    with served(tmp_path, flavour, drop_third) as (v, port):
-        s = fly_companion(tmp_path, port, faults=Faults(loss=0.1 if flavour == "ardupilot" else 0.0))
-        cam = v.components[0]
+    take_frame = CompanionMission.take_frame
+    if stall is not None:
+        CompanionMission.take_frame = stall(take_frame)
+    try:
+        with served(folder, flavour, drop_third) as (v, port):
+            s = fly_companion(folder, port, faults=Faults(loss=0.1 if flavour == "ardupilot" else 0.0))
+            cam = v.components[0]
+            poses = _capture_poses(cam)
+    finally:
+        CompanionMission.take_frame = take_frame
+    return {"summary": s, "vehicle": v, "camera": cam, "poses": poses, "folder": folder}
+
+
+@pytest.fixture(scope="module")
+def lossy_ardupilot(tmp_path_factory):
+    """One companion mission against ArduCopter over a link losing 10 %: the equivalence test's ArduCopter
+    case and the stall regression's undisturbed run are the same flight, flown once."""
+    return _fly_lossy(tmp_path_factory.mktemp("lossy-ardupilot"), "ardupilot")
+
+
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+def test_the_companion_flies_the_same_views_as_leafnbv_run(tmp_path, run_reference, flavour, request):
+    """Equivalence: same views in the same order, F1 within 0.01, flown length within 2 %.  In the PX4 run the
+    camera drops the third capture's CAMERA_IMAGE_CAPTURED: the companion asks for it again by index; in the
+    ArduCopter run the companion loses 10 % of what it sends (``--loss``): commands are retried, the stream
+    interpolated over the gaps.  Neither changes the mission."""
+    ref, ref_rows = run_reference
+    run = request.getfixturevalue("lossy_ardupilot") if flavour == "ardupilot" else _fly_lossy(tmp_path, flavour)
+    s, v, cam, folder = run["summary"], run["vehicle"], run["camera"], run["folder"]
     assert s["status"] == "COMPLETED" and s["flavour"] == flavour, s["detail"]
     assert s["views"] == list(ref["views"]) and len(s["views"]) >= 5
     assert abs(s["f1"] - ref["f1"]) <= 0.01
-    rows = _steps(tmp_path / "companion")
+    rows = _steps(folder / "companion")
     assert _tour_flown(rows) == pytest.approx(_tour_flown(ref_rows), rel=0.02)
     assert s["captures"] == len(cam.captures) == len(s["views"])
     assert s["pose_sources"] == ["frame file"] * len(s["views"])  # the geotag agreed with the full-precision pose
@@ -93,50 +122,35 @@ def test_the_companion_flies_the_same_views_as_leafnbv_run(tmp_path, run_referen
     else:
         assert s["faults"]["companion"]["dropped"] > 0.05 * s["faults"]["companion"]["sent"]
     assert len(s["planning_seconds_per_step"]) == len(s["views"])  # every choice, the last (None) included
-    assert (tmp_path / "companion" / "companion.tlog").stat().st_size > 0
-    summary = json.loads((tmp_path / "companion" / "summary.json").read_text())
+    assert (folder / "companion" / "companion.tlog").stat().st_size > 0
+    summary = json.loads((folder / "companion" / "summary.json").read_text())
     assert summary["status"] == "COMPLETED" and not summary.get("partial")
     assert v.landed and not v.armed and not v.crashed  # landed on the pad by the flavour's LAND mode
 
 
-def _capture_poses(cam) -> np.ndarray:
-    """(N, 4, 4) the camera pose of every capture the vehicle's camera component wrote (its frame files)."""
-    return np.array([np.load(c.path)["cam_to_world"] for _, c in sorted(cam.captures.items())])
-
-
-def test_a_stall_of_the_companion_changes_nothing_the_lossy_link_lets_through(tmp_path, monkeypatch):
+def test_a_stall_of_the_companion_changes_nothing_the_lossy_link_lets_through(tmp_path, lossy_ardupilot):
     """Regression: the ArduCopter equivalence failed once under load (views [0, 6, 3, ...] for [0, 4, 6, ...]).
     The companion's keeper sends HEARTBEATs and hold setpoints on the wall clock, so a stall (a loaded machine)
     changes how many packets go out; the loss took its fates from one generator in send order, so the same seed
-    then dropped other streamed setpoints, the vehicle flew another reference and settled elsewhere.  Here one
-    of two lossy runs hovers at s1 until the keeper has sent ten more hold setpoints: both capture at the
-    same poses, to the bit."""
-    from leafnbv.flight.mavlink.faults import Faults
-    from leafnbv.scenarios.mavlink.companion import CompanionMission
-
+    then dropped other streamed setpoints, the vehicle flew another reference and settled elsewhere.  Here a
+    second lossy run hovers at s1 until the keeper has sent ten more hold setpoints: it captures at the same
+    poses as the undisturbed run, to the bit."""
     stalls = []
 
-    def run(folder: Path, stall: bool):
-        if stall:
-            take_frame = CompanionMission.take_frame
+    def stall(take_frame):
+        def stalled(self, view):
+            if self.captures == 0:  # at s1, before the first capture: the keeper's traffic only
+                n = self.link.setpoints_sent
+                wait_until(lambda: self.link.setpoints_sent >= n + 10, 30, "ten keep-alive setpoints")
+                stalls.append(self.link.setpoints_sent - n)
+            return take_frame(self, view)
 
-            def stalled(self, view):
-                if self.captures == 0:  # at s1, before the first capture: the keeper's traffic only
-                    n = self.link.setpoints_sent
-                    wait_until(lambda: self.link.setpoints_sent >= n + 10, 30, "ten keep-alive setpoints")
-                    stalls.append(self.link.setpoints_sent - n)
-                return take_frame(self, view)
+        return stalled
 
-            monkeypatch.setattr(CompanionMission, "take_frame", stalled)
-        with served(folder, "ardupilot") as (v, port):
-            s = fly_companion(folder, port, faults=Faults(loss=0.1))
-            poses = _capture_poses(v.components[0])
-        monkeypatch.undo()
-        assert s["status"] == "COMPLETED", s["detail"]
-        return s, poses
-
-    quiet, quiet_poses = run(tmp_path / "quiet", stall=False)
-    stalled, stalled_poses = run(tmp_path / "stalled", stall=True)
+    quiet, quiet_poses = lossy_ardupilot["summary"], lossy_ardupilot["poses"]
+    run = _fly_lossy(tmp_path / "stalled", "ardupilot", stall)
+    stalled, stalled_poses = run["summary"], run["poses"]
+    assert quiet["status"] == "COMPLETED" and stalled["status"] == "COMPLETED", (quiet["detail"], stalled["detail"])
     assert len(stalls) == 1 and stalls[0] >= 10  # the keeper's wall-clock traffic went out meanwhile
     assert quiet["faults"]["companion"]["dropped"] > 0.05 * quiet["faults"]["companion"]["sent"]
     assert stalled["views"] == quiet["views"] and len(quiet["views"]) >= 5
