@@ -1,51 +1,43 @@
 """A companion computer's side of the MAVLink link: telemetry, commands, streamed setpoints, the camera.
 
-One reader thread takes everything the vehicle sends (its autopilot
-component and its camera component) and keeps what the companion needs:
-the latest HEARTBEAT (mode, armed), LOCAL_POSITION_NED and ATTITUDE as
-time series on the vehicle's clock, SYS_STATUS battery, STATUSTEXTs,
-COMMAND_ACKs and CAMERA_IMAGE_CAPTURED by image index.  A keeper thread
-sends the companion's HEARTBEAT (``MAV_TYPE_ONBOARD_CONTROLLER``) and, while
-no trajectory is being streamed, the setpoint that holds the vehicle where
-the last one ended (PX4 leaves OFFBOARD when setpoints stop; ArduCopter
-ignores the repeats).
+One reader thread takes everything the vehicle sends (its autopilot component and its camera component)
+into a :class:`~leafnbv.flight.mavlink.companion_telemetry.Telemetry`.  A keeper thread sends the
+companion's HEARTBEAT (``MAV_TYPE_ONBOARD_CONTROLLER``) and, while no trajectory is being streamed, the
+setpoint that holds the vehicle where the last one ended (PX4 leaves OFFBOARD when setpoints stop;
+ArduCopter ignores the repeats).
 
-:meth:`CompanionLink.fly` streams a chain of Ruckig legs as
-SET_POSITION_TARGET_LOCAL_NED samples (position, velocity, acceleration,
-yaw, yaw rate; every ``sample_dt`` s of the chain, stamped on the chain's
-own clock), at most ``lead`` s ahead of the vehicle's clock, waits until the
-vehicle has settled at the end (the settle rule of
-:class:`~leafnbv.flight.fly.FlyParams`, judged on telemetry), and returns
-a :class:`~leafnbv.flight.fly.FlightLog` built from the telemetry, whose
-flown length is what the vehicle's own position reports add up to.
+:meth:`CompanionLink.fly` streams a chain of Ruckig legs as SET_POSITION_TARGET_LOCAL_NED samples
+(position, velocity, acceleration, yaw, yaw rate; every ``sample_dt`` s of the chain, stamped on the
+chain's own clock), at most ``lead`` s ahead of the vehicle's clock, waits until the vehicle has settled at
+the end (the settle rule of :class:`~leafnbv.flight.fly.FlyParams`, judged on telemetry), and returns a
+:class:`~leafnbv.flight.fly.FlightLog` built from the telemetry, whose flown length is what the vehicle's
+own position reports add up to.
 
-Anything that is not the companion's to decide ends a wait with
-:class:`CompanionStopped`: no HEARTBEAT for ``link_timeout`` s (the link is
-lost), a mode the companion did not ask for (the pilot or a ground station
-took over, or the autopilot's failsafe), disarming, a crash STATUSTEXT.
+Anything that is not the companion's to decide ends a wait with :class:`CompanionStopped`: no HEARTBEAT
+for ``link_timeout`` s (the link is lost), a mode the companion did not ask for (the pilot or a ground
+station took over, or the autopilot's failsafe), disarming, a crash STATUSTEXT.
 """
 
 from __future__ import annotations
 
 import threading
 import time
-from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from pymavlink import mavutil
 from scipy.spatial.transform import Rotation
 
-from leafnbv.flight.fly import FlightLog, FlightStatus, FlyParams, LegReport
-from leafnbv.flight.mavlink.frames import Home, enu_to_ned, ned_to_enu
+from leafnbv.flight.fly import FlightLog, FlyParams
+from leafnbv.flight.mavlink.frames import Home, enu_to_ned
 from leafnbv.flight.mavlink import companion_camera
-from leafnbv.flight.mavlink.companion_camera import CapturedImage
 from leafnbv.flight.mavlink.companion_stop import CompanionStopped
+from leafnbv.flight.mavlink.companion_telemetry import (Telemetry, chain_reference, is_settled, record, sample_times,
+                                                        telemetry_log)
 from leafnbv.flight.mavlink.modes import Behaviour, Flavour, flavour_of
 
 mav = mavutil.mavlink
 COMPANION_COMPONENT = mav.MAV_COMP_ID_ONBOARD_COMPUTER  # 191
-CAMERA_COMPONENT = mav.MAV_COMP_ID_CAMERA  # 100
 MASK_POSITION_ONLY = (mav.POSITION_TARGET_TYPEMASK_VX_IGNORE | mav.POSITION_TARGET_TYPEMASK_VY_IGNORE
                       | mav.POSITION_TARGET_TYPEMASK_VZ_IGNORE | mav.POSITION_TARGET_TYPEMASK_AX_IGNORE
                       | mav.POSITION_TARGET_TYPEMASK_AY_IGNORE | mav.POSITION_TARGET_TYPEMASK_AZ_IGNORE
@@ -73,36 +65,6 @@ class CompanionParams:
     """Wall seconds a single flight may take."""
     low_battery: float = 20.0
     """Percent: SYS_STATUS battery_remaining at or below this names a failsafe as a low-battery one."""
-
-
-@dataclass
-class Telemetry:
-    """What the reader keeps.  Times in seconds on the vehicle's clock (``time_boot_ms``)."""
-
-    positions: deque = field(default_factory=lambda: deque(maxlen=200000))
-    """(t, (3,) ENU position, (3,) ENU velocity)."""
-    attitudes: deque = field(default_factory=lambda: deque(maxlen=200000))
-    """(t, (4,) quaternion xyzw body FLU -> world ENU)."""
-    heartbeat_wall: float = -np.inf
-    custom_mode: int | None = None
-    armed: bool = False
-    autopilot: int | None = None
-    battery_remaining: int = -1
-    voltage_mv: int = 0
-    statustexts: list = field(default_factory=list)
-    acks: deque = field(default_factory=lambda: deque(maxlen=200))
-    captured: dict = field(default_factory=dict)
-    capture_status: object = None
-    camera_info: object = None
-    landed_state: int = 0
-
-
-def _quat_from_attitude(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """ATTITUDE (FRD in NED) -> quaternion xyzw of body FLU -> world ENU."""
-    r_ned_frd = Rotation.from_euler("ZYX", [yaw, pitch, roll]).as_matrix()
-    enu_to_ned_m = np.array([[0, 1, 0], [1, 0, 0], [0, 0, -1]], float)
-    flip = np.diag([1.0, -1.0, -1.0])
-    return Rotation.from_matrix(enu_to_ned_m.T @ r_ned_frd @ flip).as_quat()
 
 
 class CompanionLink:
@@ -145,37 +107,11 @@ class CompanionLink:
             self._take(m)
 
     def _take(self, m) -> None:
-        t, tel, comp = m.get_type(), self.tel, m.get_srcComponent()
         own = self.conn.mav.srcComponent
         if getattr(m, "target_component", 0) not in (0, own) or getattr(m, "target_system", 0) not in (0, self.ts):
             return
         with self._cond:
-            if t == "HEARTBEAT" and comp == 1:
-                tel.heartbeat_wall = time.monotonic()
-                tel.custom_mode, tel.autopilot = int(m.custom_mode), int(m.autopilot)
-                tel.armed = bool(m.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
-            elif t == "LOCAL_POSITION_NED":
-                tel.positions.append((m.time_boot_ms / 1000.0, ned_to_enu([m.x, m.y, m.z]),
-                                      ned_to_enu([m.vx, m.vy, m.vz])))
-            elif t == "ATTITUDE":
-                tel.attitudes.append((m.time_boot_ms / 1000.0, _quat_from_attitude(m.roll, m.pitch, m.yaw)))
-            elif t == "SYS_STATUS":
-                tel.battery_remaining, tel.voltage_mv = int(m.battery_remaining), int(m.voltage_battery)
-            elif t == "EXTENDED_SYS_STATE":
-                tel.landed_state = int(m.landed_state)
-            elif t == "STATUSTEXT":
-                text = m.text if isinstance(m.text, str) else m.text.decode(errors="replace")
-                tel.statustexts.append((int(m.severity), text.rstrip("\0")))
-            elif t == "COMMAND_ACK":
-                tel.acks.append((comp, int(m.command), int(m.result)))
-            elif t == "CAMERA_IMAGE_CAPTURED" and comp == CAMERA_COMPONENT:
-                url = m.file_url if isinstance(m.file_url, str) else m.file_url.decode(errors="replace")
-                tel.captured[int(m.image_index)] = CapturedImage(int(m.image_index), int(m.time_boot_ms), int(m.lat),
-                                                                 int(m.lon), int(m.alt), tuple(m.q), url.rstrip("\0"))
-            elif t == "CAMERA_CAPTURE_STATUS" and comp == CAMERA_COMPONENT:
-                tel.capture_status = m
-            elif t == "CAMERA_INFORMATION" and comp == CAMERA_COMPONENT:
-                tel.camera_info = m
+            record(self.tel, m, time.monotonic())
             self._cond.notify_all()
 
     def _keep(self) -> None:
@@ -404,43 +340,17 @@ class CompanionLink:
         return float(np.arctan2(r[1, 0], r[0, 0]))
 
     def wait_steady(self, target, t_begin: float, min_time: float, reference_s: float | None = None) -> None:
-        """Wait until telemetry after ``t_begin`` (vehicle s) has held within the settle tolerances of ``target``
-        for the settle dwell and margin, ``min_time`` s after ``t_begin`` at the earliest.  ``reference_s``: the
-        streamed reference's duration; the steadiness then counts only once it has ended on the vehicle's own
-        clock (from the first report that moved), as the vehicle's settling does: a vehicle already within
-        the tolerances while its reference still moves (a slow final approach, a heading still turning) is
-        not there yet, and a capture then would be taken while it moves, at a pose that depends on timing."""
+        """Wait until the telemetry after ``t_begin`` (vehicle s) is settled at ``target`` (3,) ENU for the
+        settle dwell and margin (:func:`~leafnbv.flight.mavlink.companion_telemetry.is_settled`)."""
         need = self.fp.dwell + self.p.settle_margin
-
-        def settled():
-            pos = [x for x in self.tel.positions if x[0] > t_begin]
-            if not pos or pos[-1][0] - t_begin < min_time:
-                return False
-            steady_from = None
-            for t, q, v in reversed(pos):
-                if np.linalg.norm(q - target) <= self.fp.settle_position and np.linalg.norm(v) <= self.fp.settle_speed:
-                    steady_from = t
-                else:
-                    break
-            if steady_from is not None and reference_s is not None:
-                moved = next((t for t, q, _ in pos if not np.array_equal(q, pos[0][1])), None)
-                if moved is not None:  # None: no report has moved (a heading-only turn may not show in them)
-                    steady_from = max(steady_from, moved + reference_s)
-            return steady_from is not None and pos[-1][0] - steady_from >= need
-
-        self.wait_for(settled, self.p.flight_timeout, "settling at the end of the reference")
+        self.wait_for(lambda: is_settled(self.tel.positions, target, t_begin, min_time, need, self.fp, reference_s),
+                      self.p.flight_timeout, "settling at the end of the reference")
 
     def log_since(self, legs, t_begin: float) -> FlightLog:
         """The telemetry since ``t_begin`` as the flight of ``legs`` (their reference in order)."""
         legs = list(legs)
-        durations = [leg.duration for leg in legs]
-        ends = np.cumsum(durations)
-
-        def ref(t):
-            i = min(int(np.searchsorted(ends, t, side="left")), len(legs) - 1)
-            return legs[i].at(t - (ends[i] - durations[i]))
-
-        return self._log(legs, ref, t_begin, float(ends[-1]) if len(ends) else 0.0)
+        ref, total = chain_reference(legs)
+        return self._log(legs, ref, t_begin, total)
 
     # -------------------------------------------------------------- flying
     def fly(self, legs, t_begin: float | None = None, log_legs=None) -> FlightLog:
@@ -449,19 +359,8 @@ class CompanionLink:
         (default ``legs``: a take-off's climb flown on NAV_TAKEOFF belongs to it too)."""
         p = self.p
         legs = list(legs)
-        durations = [leg.duration for leg in legs]
-        ends = np.cumsum(durations)
-        total = float(ends[-1]) if len(ends) else 0.0
-        n = int(np.floor(total / p.sample_dt + 1e-9))
-        times = [k * p.sample_dt for k in range(n + 1)]
-        if total - times[-1] > 1e-4:
-            times.append(total)
-
-        def ref(t):
-            i = min(int(np.searchsorted(ends, t, side="left")), len(legs) - 1)
-            t0 = ends[i] - durations[i]
-            return legs[i].at(t - t0)
-
+        ref, total = chain_reference(legs)
+        times = sample_times(total, p.sample_dt)
         base = self.t_stream + 1000  # a second after the previous stream ended on the stream clock
         stamps = [base + int(round(t * 1000)) for t in times]
         t_start = self.now()
@@ -501,27 +400,5 @@ class CompanionLink:
 
     def _log(self, legs, ref, t_begin: float, total: float) -> FlightLog:
         with self._cond:
-            pos = [x for x in self.tel.positions if x[0] > t_begin]
-            att = [x for x in self.tel.attitudes if x[0] > t_begin]
-        # telemetry in time order, a repeated report once
-        by_t = dict((round(t, 4), (q, v)) for t, q, v in pos)
-        ts = np.array(sorted(by_t))
-        P = np.array([by_t[t][0] for t in ts]).reshape(-1, 3)
-        V = np.array([by_t[t][1] for t in ts]).reshape(-1, 3)
-        # the reference against the vehicle's clock: the stream starts when the vehicle first moves
-        moving = np.flatnonzero(np.linalg.norm(V, axis=1) > 1e-4)
-        t0 = ts[moving[0]] - self.p.sample_dt if len(moving) else (ts[0] if len(ts) else t_begin)
-        R = np.array([ref(min(max(t - t0, 0.0), total))[0] for t in ts]).reshape(-1, 3)
-        if att:
-            at_t = np.array([a[0] for a in att])
-            idx = np.clip(np.searchsorted(at_t, ts), 0, len(att) - 1)
-            Q = np.array([att[i][1] for i in idx]).reshape(-1, 4)
-        else:
-            Q = np.tile([0, 0, 0, 1.0], (len(ts), 1))
-        err = np.linalg.norm(P - R, axis=1) if len(ts) else np.zeros(0)
-        flown = float(np.linalg.norm(np.diff(P, axis=0), axis=1).sum()) if len(P) > 1 else 0.0
-        planned = float(sum(leg.planned_length for leg in legs))
-        report = LegReport(planned, flown, float(ts[-1] - ts[0]) if len(ts) else 0.0, float("nan"),
-                           float(err.max()) if len(err) else 0.0)
-        return FlightLog(FlightStatus.OK, "", ts, P, V, Q, np.zeros((len(ts), 4)), R, err,
-                         np.zeros(len(ts), int), (report,))
+            pos, att = list(self.tel.positions), list(self.tel.attitudes)
+        return telemetry_log(pos, att, legs, ref, total, self.p.sample_dt, t_begin)
