@@ -54,3 +54,21 @@ def _numpy(c: np.ndarray, return_index: bool, return_inverse: bool):
     if return_inverse:
         res = (*res[:-1], res[-1].reshape(-1))
     return res
+
+
+def sorted_contains(sorted_keys: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """(N,) bool: which of ``values`` (N,) occur in ``sorted_keys`` (M,), sorted ascending; as
+    ``np.isin(values, sorted_keys)`` with one binary search a value instead of a sort of both."""
+    values = np.asarray(values)
+    if len(sorted_keys) == 0:
+        return np.zeros(values.shape, bool)
+    pos = np.minimum(np.searchsorted(sorted_keys, values), len(sorted_keys) - 1)
+    return sorted_keys[pos] == values
+
+
+def sorted_merge(sorted_keys: np.ndarray, new: np.ndarray) -> np.ndarray:
+    """``sorted_keys`` (M,) with ``new`` (K,) inserted: both sorted ascending and distinct, no value in both;
+    as ``np.union1d`` (the same array) without sorting the M kept keys again."""
+    if len(new) == 0:
+        return sorted_keys
+    return np.insert(sorted_keys, np.searchsorted(sorted_keys, new), new)

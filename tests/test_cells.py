@@ -25,3 +25,16 @@ def test_rows_too_wide_for_one_key_and_empty_input_fall_back_to_numpy():
     rows, first = unique_cells(wide, return_index=True)
     np.testing.assert_array_equal(first, np.unique(wide, axis=0, return_index=True)[1])
     assert unique_cells(np.zeros((0, 3), np.int64)).shape == (0, 3)
+
+
+def test_sorted_contains_and_merge_are_isin_and_union1d():
+    from leafnbv.cells import sorted_contains, sorted_merge
+
+    rng = np.random.default_rng(4)
+    for n, k in ((0, 5), (50, 0), (1000, 300), (3, 3000)):
+        keys = np.unique(rng.integers(-500, 500, n)).astype(np.int64)
+        values = rng.integers(-600, 600, k).astype(np.int64)
+        assert np.array_equal(sorted_contains(keys, values), np.isin(values, keys))
+        new = np.setdiff1d(np.unique(values), keys)
+        merged = sorted_merge(keys, new)
+        assert np.array_equal(merged, np.union1d(keys, new)) and merged.dtype == np.int64

@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
+from leafnbv.cells import sorted_contains, sorted_merge
 from leafnbv.scenarios.evaluation.metrics import F1Result, check_points
 
 
@@ -33,7 +34,8 @@ class GrowingReconstruction:
         self._tree = cKDTree(self.reference) if len(self.reference) else None
         self._recalled = np.zeros(len(self.reference), bool)
         self._precise = 0
-        self._cells: set[int] | np.ndarray = np.zeros(0, np.int64)
+        self._cells = np.zeros(0, np.int64)
+        """The occupied cells' keys, sorted."""
         self._points: list[np.ndarray] = []
         self._labels: list[np.ndarray] = []
 
@@ -48,12 +50,12 @@ class GrowingReconstruction:
             return 0
         keys = self._keys(points)
         uniq, first = np.unique(keys, return_index=True)
-        fresh = ~np.isin(uniq, self._cells, assume_unique=True)
+        fresh = ~sorted_contains(self._cells, uniq)
         if not fresh.any():
             return 0
         idx = np.sort(first[fresh])
         new = points[idx]
-        self._cells = np.union1d(self._cells, uniq[fresh])
+        self._cells = sorted_merge(self._cells, uniq[fresh])
         self._points.append(new)
         self._labels.append(np.asarray(labels)[idx].astype(np.int32))
         if self._tree is not None:

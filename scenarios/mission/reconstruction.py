@@ -121,7 +121,15 @@ class FlownReconstruction:
 
     def __post_init__(self):
         self._model_tree = cKDTree(self.model_points) if len(self.model_points) else None
-        self._key_to_truth = {(int(c), int(i)): k for k, (c, i) in enumerate(np.asarray(self.truth_leaf_keys))}
+        key_to_truth = {(int(c), int(i)): k for k, (c, i) in enumerate(np.asarray(self.truth_leaf_keys))}
+        keys = np.asarray(self.model_leaf_keys).reshape(-1, 2)
+        self._model_ids = keys[:, 1].astype(np.int64)
+        """(M,) each model point's leaf instance id."""
+        uniq, inv = np.unique(keys, axis=0, return_inverse=True) if len(keys) else (np.zeros((0, 2), int), [])
+        self._model_truth = np.array([key_to_truth.get((int(c), int(i)), -1) for c, i in uniq], np.int32)[
+            np.asarray(inv, np.int64).ravel()]
+        """(M,) each model point's leaf in the true cloud's numbering (-1: none there): worked out once, not
+        per frame (a 848 x 480 frame's np.unique over its matched keys took about 60 ms)."""
         self._graph = None
         pts = self.model_points if len(self.model_points) else np.zeros((1, 3))
         self._box = (pts.min(0) - ICP_MARGIN, pts.max(0) + ICP_MARGIN)
@@ -141,12 +149,8 @@ class FlownReconstruction:
         d, j = self._model_tree.query(pts_world[near], k=1, distance_upper_bound=self.label_tolerance)
         ok = near[np.isfinite(d)]
         j = j[np.isfinite(d)]
-        keys = np.asarray(self.model_leaf_keys)[j]
-        ids[ok] = keys[:, 1]
-        if len(ok):  # the model's leaf, named in the true cloud's numbering (for the per-leaf outputs)
-            uniq, inv = np.unique(keys, axis=0, return_inverse=True)
-            truth = np.array([self._key_to_truth.get((int(c), int(i)), -1) for c, i in uniq], np.int32)
-            lab[ok] = truth[inv.ravel()]
+        ids[ok] = self._model_ids[j]
+        lab[ok] = self._model_truth[j]  # the model's leaf, named in the true cloud's numbering (per-leaf outputs)
         return lab, ids
 
     # ------------------------------------------------------------- one frame

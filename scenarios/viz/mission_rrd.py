@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from leafnbv.cells import sorted_contains, sorted_merge
 from leafnbv.scenarios.viz import rerun as rl
 from leafnbv.scenarios.viz.blueprints import eye_for, mission_blueprint
 
@@ -76,8 +77,8 @@ class _NewVoxels:
         _, first = np.unique(key, return_index=True)
         mask = np.zeros(len(pts), bool)
         mask[first] = True
-        mask &= ~np.isin(key, self.seen)
-        self.seen = np.union1d(self.seen, key[mask])
+        mask &= ~sorted_contains(self.seen, key)
+        self.seen = sorted_merge(self.seen, np.sort(key[mask]))
         return mask
 
 
