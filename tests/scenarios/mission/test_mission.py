@@ -19,7 +19,8 @@ REDUCED = {
                 "planner.oracle_time_limit=2.0", "run.workers=1"],
     "closed_loop_grid": ["plants.cultivars=[\"A\"]", "plants.stages=[5]", "planner.budgets=[\"B1\"]",
                          "planner.methods=[\"rh-cig\"]", "views.n_rows=3", "camera.width=160", "camera.height=90",
-                         "plants.voxel=0.003", "run.workers=1"],
+                         "plants.voxel=0.003", "run.workers=1",
+                         "output.figure=false"],  # the grid's tables are what is checked, not each mission's figure
 }
 
 
@@ -30,45 +31,55 @@ def test_presets_exist():
 
 @pytest.mark.slow
 @pytest.mark.parametrize("preset", PRESETS, ids=lambda p: p.name)
-def test_every_preset_runs_reduced(preset, tmp_path, monkeypatch):
+def test_every_preset_runs_reduced(preset, tmp_path, monkeypatch, request):
     import leafnbv.scenarios.evaluation.fixed_density as fd
 
-    calls = []
-    real = fd.fixed_density_f1
-    monkeypatch.setattr(fd, "fixed_density_f1", lambda *a, **k: calls.append(1) or real(*a, **k))
     kind, _ = load_scenario(preset)
-    s = run_scenario(preset, REDUCED[kind], tmp_path / "out", progress=False)
+    out = tmp_path / "out"
+    if preset == DEMO:  # the reduced demo is the run the tests reading its outputs share (tests/scenarios/conftest.py)
+        run = request.getfixturevalue("reduced_demo")
+        assert run.overrides == REDUCED["mission"]
+        s, out, f1_calls = run.summary, run.out, run.fixed_density_calls
+    else:
+        calls = []
+        real = fd.fixed_density_f1
+        monkeypatch.setattr(fd, "fixed_density_f1", lambda *a, **k: calls.append(1) or real(*a, **k))
+        s = run_scenario(preset, REDUCED[kind], out, progress=False)
+        f1_calls = len(calls)
     if kind == "mission":
         # the summary rewritten after the recording carries its time, the metrics were counted once
-        assert len(calls) == 1 and s["timings_s"]["logging"] > 0
-        assert json.loads((tmp_path / "out" / "summary.json").read_text()) == s
+        assert f1_calls == 1 and s["timings_s"]["logging"] > 0
+        assert json.loads((out / "summary.json").read_text()) == s
         assert s["status"] == "COMPLETED" and not s["partial"]
         assert s["flown_tour_m"] <= s["budget_m"] + 1e-9
         assert s["views"][0] == 0 and len(set(s["views"])) == len(s["views"]) >= 2
         assert 0 < s["f1"] <= 1
         for f in ("summary.json", "steps.csv", "reconstruction.ply", "mission.png", "mission.rrd"):
-            assert (tmp_path / "out" / f).exists(), f
-        rows = (tmp_path / "out" / "steps.csv").read_text().splitlines()
+            assert (out / f).exists(), f
+        rows = (out / "steps.csv").read_text().splitlines()
         assert len(rows) == s["n_views"] + 3 and rows[1].startswith("takeoff,") and rows[-1].startswith("landing,")
         for phase in ("takeoff", "landing"):  # from and back to the home pad, reported apart from the tour
             assert s[phase]["status"] == "OK" and s[phase]["flown_m"] > 0
         assert s["flown_total_m"] == pytest.approx(s["flown_tour_m"] + s["takeoff"]["flown_m"] + s["landing"]["flown_m"])
     elif kind == "closed_loop_grid":
         assert s["runs"] == s["done"] == 1
-        assert "COMPLETED" in (tmp_path / "out" / "closed_loop.md").read_text()
+        assert "COMPLETED" in (out / "closed_loop.md").read_text()
     else:
         assert s["runs"] == s["done"] == 4
-        assert "B1_20220513_a" in (tmp_path / "out" / "table_f1.md").read_text()
+        assert "B1_20220513_a" in (out / "table_f1.md").read_text()
 
 
 @pytest.mark.slow
-def test_mission_is_deterministic_and_compare_prints_both(tmp_path):
-    ov = REDUCED["mission"]
-    a = run_scenario(DEMO, ov + ["output.rrd=false"], tmp_path / "a", progress=False)
-    b = run_scenario(DEMO, ov + ["output.rrd=false"], tmp_path / "b", progress=False)
+def test_mission_is_deterministic_and_compare_prints_both(tmp_path, reduced_demo):
+    # the shared reduced demo (recording and figure on) and the same mission again without them: what is written
+    # afterwards is no part of the mission, so the numbers must be the same
+    assert reduced_demo.overrides == REDUCED["mission"]
+    a = reduced_demo.summary
+    b = run_scenario(DEMO, REDUCED["mission"] + ["output.rrd=false", "output.figure=false"], tmp_path / "b",
+                     progress=False)
     for k in ("views", "flown_tour_m", "f1", "reconstruction_points"):
         assert a[k] == b[k]
-    table = compare([tmp_path / "a", tmp_path / "b"])
+    table = compare([reduced_demo.out, tmp_path / "b"])
     assert "flown_tour_m" in table and table.count("COMPLETED") == 2
 
 
@@ -89,30 +100,45 @@ def test_a_stopped_mission_ends_in_a_final_status_keeping_what_it_saw(tmp_path, 
         return real(*a, **k)
 
     monkeypatch.setattr(m, "fly", flaky)
-    with pytest.raises(type(raised)):
-        run_scenario(DEMO, REDUCED["mission"] + ["output.rrd=false"], tmp_path, progress=False)
+    with pytest.raises(type(raised)):  # no figure: what is checked is the summary, the cloud and the steps
+        run_scenario(DEMO, REDUCED["mission"] + ["output.rrd=false", "output.figure=false"], tmp_path, progress=False)
     s = json.loads((tmp_path / "summary.json").read_text())
     assert s["status"] == status and s["partial"] is False and s["n_views"] == 2
     assert status != "FAILED" or "simulated crash" in s["detail"]
     assert (tmp_path / "reconstruction.ply").exists() and (tmp_path / "steps.csv").read_text().count("\n") == 4
 
 
+ONE_VIEW = ["views.n_columns=1", "views.n_rows=1"]
+
+
+@pytest.fixture(scope="module")
+def one_view_into_a_used_folder(tmp_path_factory):
+    """The reduced demo on one view (s1 alone, high up), without recording or figure, run into a folder holding an
+    earlier run's outputs, a stray temporary file and a file of the user's: ``(summary, folder)``.  Shared by the
+    landing test (its one-view case) and the used-folder test: what is in the folder does not touch the flight,
+    and one view writes every output a longer tour does."""
+    out = tmp_path_factory.mktemp("used")
+    for name in ("reconstruction.ply", "mission.png", "mission.rrd"):
+        (out / name).write_text("from an earlier run")
+    (out / "meshes").mkdir()
+    (out / "meshes" / "leaf_007.obj").write_text("old")
+    (out / ".summary.json.abc123.part.json").write_text("{")
+    (out / "notes.txt").write_text("mine")
+    ov = REDUCED["mission"] + ["output.rrd=false", "output.figure=false"] + ONE_VIEW
+    return run_scenario(DEMO, ov, out, progress=False), out
+
+
 @pytest.mark.slow
-def test_a_mission_into_a_used_folder_replaces_every_output(tmp_path):
+def test_a_mission_into_a_used_folder_replaces_every_output(one_view_into_a_used_folder):
     """Regression: a failed run left the previous run's reconstruction and figure beside its own summary,
     and a temporary file from a killed write stayed for ever."""
-    for name in ("reconstruction.ply", "mission.png", "mission.rrd"):
-        (tmp_path / name).write_text("from an earlier run")
-    (tmp_path / "meshes").mkdir()
-    (tmp_path / "meshes" / "leaf_007.obj").write_text("old")
-    (tmp_path / ".summary.json.abc123.part.json").write_text("{")
-    (tmp_path / "notes.txt").write_text("mine")
-    run_scenario(DEMO, REDUCED["mission"] + ["output.rrd=false", "output.figure=false"], tmp_path, progress=False)
-    assert not (tmp_path / "mission.png").exists() and not (tmp_path / "mission.rrd").exists()
-    assert (tmp_path / "reconstruction.ply").read_bytes()[:3] == b"ply"
-    assert not (tmp_path / "meshes" / "leaf_007.obj").exists()
-    assert not list(tmp_path.glob(".*.part*"))
-    assert (tmp_path / "notes.txt").read_text() == "mine"
+    s, out = one_view_into_a_used_folder
+    assert s["status"] == "COMPLETED" and s["n_views"] == 1
+    assert not (out / "mission.png").exists() and not (out / "mission.rrd").exists()
+    assert (out / "reconstruction.ply").read_bytes()[:3] == b"ply"
+    assert not (out / "meshes" / "leaf_007.obj").exists()
+    assert not list(out.glob(".*.part*"))
+    assert (out / "notes.txt").read_text() == "mine"
 
 
 def test_bad_scenario_values_name_the_key(tmp_path, capsys):
@@ -131,14 +157,16 @@ def test_a_preset_is_found_by_name():
     assert kind == "mission" and s.plant.file.endswith("plant_A2_20220620_a.xyz")
 
 
-@pytest.mark.parametrize("high", [["views.n_columns=1", "views.n_rows=1"], ["views.min_altitude=0.2"]],
-                         ids=["one-view", "high-rows"])
-def test_landing_from_a_high_first_view_touches_nothing(tmp_path, high):
+@pytest.mark.parametrize("high", [ONE_VIEW, ["views.min_altitude=0.2"]], ids=["one-view", "high-rows"])
+def test_landing_from_a_high_first_view_touches_nothing(tmp_path, high, request):
     """Regression (issue 22, 1): a landing from a high s1 ended ``COLLISION: landing: ground`` with the body
     resting 6 mm above the pad: pybullet's speculative contact points (positive distance, no force) were taken
     for a touch."""
-    ov = REDUCED["mission"] + ["output.rrd=false", "output.figure=false"]
-    s = run_scenario(DEMO, ov + high, tmp_path, progress=False)
+    if high == ONE_VIEW:  # the one-view mission the used-folder test reads too
+        s, _ = request.getfixturevalue("one_view_into_a_used_folder")
+    else:
+        ov = REDUCED["mission"] + ["output.rrd=false", "output.figure=false"]
+        s = run_scenario(DEMO, ov + high, tmp_path, progress=False)
     assert s["status"] == "COMPLETED", s["detail"]
     assert s["landing"]["status"] == "OK" and s["landing"]["flown_m"] > 0
 
@@ -218,19 +246,27 @@ def test_a_charged_take_off_that_fits_the_budget_is_not_refused():
 
 @pytest.fixture(scope="module")
 def reference_runs(tmp_path_factory):
-    """The reduced mission as is, with a 5 cm planner model, and with a camera that sees to 15 cm only; labelled by
-    the camera (a perfect segmenter), so that what is measured is the reference G, not what a 5 cm model does to
-    model labels (issue 23)."""
+    """``reference_runs(name)``: the reduced mission as is ("default"), with a 5 cm planner model ("voxel"), and with
+    a camera that sees to 15 cm only ("far"); labelled by the camera (a perfect segmenter), so that what is
+    measured is the reference G, not what a 5 cm model does to model labels (issue 23).  Each is flown once, when a
+    test first asks for it: each test needs two of the three (and under xdist the two tests may land on two
+    workers)."""
     ov = REDUCED["mission"] + ["output.rrd=false", "output.figure=false", 'reconstruction.labels="camera"']
     variants = {"default": [], "voxel": ["plant.voxel=0.05"], "far": ["camera.far=0.15"]}
-    return {k: run_scenario(DEMO, ov + extra, tmp_path_factory.mktemp(k), progress=False)
-            for k, extra in variants.items()}
+    done = {}
+
+    def run(name):
+        if name not in done:
+            done[name] = run_scenario(DEMO, ov + variants[name], tmp_path_factory.mktemp(name), progress=False)
+        return done[name]
+
+    return run
 
 
 def test_the_f1_reference_is_the_true_plant_whatever_the_planner_is_given(reference_runs):
     """Regression (issue 22, 4): G was the planner model's points, so plant.voxel=0.05 left 69 reference points and
     F1 0.006.  G is the true leaves at a fixed 1.5 mm, whatever plant.voxel."""
-    d, v = reference_runs["default"], reference_runs["voxel"]
+    d, v = reference_runs("default"), reference_runs("voxel")
     assert d["reference_points"] == v["reference_points"] > 1000
     assert v["f1"] > 0.5 * d["f1"] > 0  # a coarse planner model plans worse; the metric does not collapse
     for s in (d, v):  # recall against every true leaf point, beside G's
@@ -241,13 +277,15 @@ def test_the_f1_reference_is_the_true_plant_whatever_the_planner_is_given(refere
 def test_a_camera_that_sees_less_does_not_score_higher(reference_runs):
     """Regression (issue 22, 4): G was what the mission's own camera could see, so camera.far=0.15 shrank G and
     raised F1 from 0.49 to 0.81."""
-    d, f = reference_runs["default"], reference_runs["far"]
+    d, f = reference_runs("default"), reference_runs("far")
     assert f["reference_points"] == d["reference_points"]  # G does not depend on the camera flown
     assert f["f1"] < d["f1"] and f["recall"] < d["recall"] and f["recall_all_leaves"] < d["recall_all_leaves"]
 
 
-@pytest.mark.parametrize("blind", [["views.standoff=10"], ["camera.far=0.06"], ["plant.file=FAR_LEAF"]],
-                         ids=["standoff-10m", "far-plane-short-of-the-views", "a-leaf-10m-away"])
+# views 1 m farther out than the plant's edge see nothing with the camera's 0.5 m far plane, as 10 m would
+# (10 m is the schema's limit: its B1 of 63 m flew ~126 s of physics for the same verdict)
+@pytest.mark.parametrize("blind", [["views.standoff=1.0"], ["camera.far=0.06"], ["plant.file=FAR_LEAF"]],
+                         ids=["standoff-1m", "far-plane-short-of-the-views", "a-leaf-10m-away"])
 def test_a_mission_that_sees_no_leaf_says_so_and_exits_2(tmp_path, capsys, blind):
     """Regression (issue 22, 5): a mission whose views saw no leaf printed 'F1 0.00 %' beside f1: null in
     summary.json.  Now the summary says "no view saw a leaf" (f1, precision, recall null; recall of all leaf
