@@ -47,12 +47,29 @@ def test_a_leaf_of_coincident_points_is_unmeshable_not_a_segfault(tmp_path):
     assert "distinct point(s): cannot make a surface" in rows
 
 
+@pytest.fixture(scope="module")
+def odd_plant_mission(tmp_path_factory):
+    """One reduced mission through ``leafnbv run`` on a generated plant (B, stage 2) with a leaf of coincident
+    points, in a file with a non-ASCII name: ``(exit code, stdout, stderr, out folder)``.  Shared by the two
+    regressions it is the case of: the unmeshable leaf does not touch the name's path through the outputs, and
+    the name does not touch the meshing."""
+    import contextlib
+    import io
+
+    tmp = tmp_path_factory.mktemp("odd-plant")
+    f = plant_with_a_point_leaf(tmp / "fraise_été_$x$.xyz")
+    out = tmp / "out"
+    said, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(said), contextlib.redirect_stderr(err):
+        code = main(["run", str(DEMO), "--out", str(out), "--set", f"plant.file={json.dumps(str(f))}", *SMALL_MISSION])
+    return code, said.getvalue(), err.getvalue(), out
+
+
 @pytest.mark.slow
-def test_a_mission_goes_on_without_a_leaf_it_cannot_mesh(tmp_path, capsys):
-    f = plant_with_a_point_leaf(tmp_path / "pointleaf.xyz")
-    assert main(["--json", "run", str(DEMO), "--out", str(tmp_path / "out"), "--set", f"plant.file={json.dumps(str(f))}",
-                 *SMALL_MISSION]) == 0
-    assert json.loads((tmp_path / "out" / "summary.json").read_text())["status"] == "COMPLETED"
+def test_a_mission_goes_on_without_a_leaf_it_cannot_mesh(odd_plant_mission):
+    code, _, err, out = odd_plant_mission
+    assert code == 0, err
+    assert json.loads((out / "summary.json").read_text())["status"] == "COMPLETED"
 
 
 @contextmanager
@@ -138,26 +155,24 @@ def test_a_truncated_mesh_cache_entry_is_one_warning_and_rebuilt(tmp_path, monke
     monkeypatch.setenv("LEAFNBV_CACHE", str(tmp_path / "cache"))
     cloud = generate_plant("B", 1, 0).cloud.voxel_downsample(0.006)
     f = write_xyz(cloud.subset(np.isin(cloud.leaf_index, [0, 1])), tmp_path / "p.xyz")  # two leaves: two meshes
-    assert main(["--json", "plant", "mesh", str(f), "-o", str(tmp_path / "m1")]) == 0
+    # Poisson depth 6: the cache entry's life is what is checked, not the surfaces (depth 9 cost ~2 CPU-s here)
+    assert main(["--json", "plant", "mesh", str(f), "-o", str(tmp_path / "m1"), "--depth", "6"]) == 0
     entries = sorted((tmp_path / "cache" / "meshes").glob("*.npz"))
     entries[0].write_bytes(entries[0].read_bytes()[:100])
     capsys.readouterr()
     for _ in range(2):  # rebuilt once, then a plain hit
-        assert main(["--json", "plant", "mesh", str(f), "-o", str(tmp_path / "m2")]) == 0
+        assert main(["--json", "plant", "mesh", str(f), "-o", str(tmp_path / "m2"), "--depth", "6"]) == 0
     err = capsys.readouterr().err
     assert err.count("warning: damaged cache entry") == 1 and "BadZipFile" in err and "Traceback" not in err
     assert (tmp_path / "m1" / "meshes.csv").read_text() == (tmp_path / "m2" / "meshes.csv").read_text()
 
 
-def test_a_non_ascii_plant_name_flies_and_writes_every_output_and_says_only_what_it_wrote(tmp_path, capsys):
+def test_a_non_ascii_plant_name_flies_and_writes_every_output_and_says_only_what_it_wrote(odd_plant_mission):
     """Regression (issue 22, item 8): a non-ASCII plant file name flew the whole mission, then failed writing
     reconstruction.ply (non-ASCII PLY comment), exit 1.  Also (item 15) 'run' listed files it did not write
     (meshes/, with output.meshes = false), and chord_total_m came out below chord_tour_m."""
-    f = write_xyz(generate_plant("B", 2, 0).cloud.voxel_downsample(0.003), tmp_path / "fraise_été_$x$.xyz")
-    out = tmp_path / "out"
-    assert main(["run", str(DEMO), "--out", str(out), "--set", f"plant.file={json.dumps(str(f))}",
-                 *SMALL_MISSION]) == 0, capsys.readouterr().err
-    said = capsys.readouterr().out
+    code, said, err, out = odd_plant_mission
+    assert code == 0, err
     s = json.loads((out / "summary.json").read_text())
     assert s["status"] == "COMPLETED" and s["plant"] == "fraise_été_$x$"
     assert read_plant(out / "reconstruction.ply").name == "reconstruction"  # readable, named by its file
@@ -199,7 +214,8 @@ def test_spawn_without_a_display_says_so_and_keeps_the_recording(tmp_path, capsy
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     out = tmp_path / "out"
-    assert main(["run", str(DEMO), "--out", str(out), "--spawn", *SMALL_MISSION]) == 0
+    # no figure: the recording and what is said about it are what is checked
+    assert main(["run", str(DEMO), "--out", str(out), "--spawn", *SMALL_MISSION, "--set", "output.figure=false"]) == 0
     std = capsys.readouterr()
     warning = [line for line in std.err.splitlines() if line.startswith("warning:")]
     assert len(warning) == 1 and "--spawn: no display" in warning[0] and "viewer was not opened" in warning[0]

@@ -1,8 +1,8 @@
 """The mission's recording and figure, read back: blueprint, entities, timelines, curves, the flown path.
 
-One reduced demo mission (3 rows of views, a small camera, budget B1) is
-flown for the module; its recording is written by ``log_mission`` and read
-back with the SDK (``rerun.chunk.RrdReader``).
+The reduced demo mission (3 rows of views, a small camera, budget B1) shared by the tests that read its
+outputs (``reduced_demo`` in tests/scenarios/conftest.py: ``leafnbv run``'s path, whose recording is written
+by ``log_mission``) is read back with the SDK (``rerun.chunk.RrdReader``).
 """
 
 import json
@@ -10,29 +10,18 @@ import json
 import numpy as np
 import pytest
 
-from leafnbv import SCENARIOS_DIR
-from leafnbv.scenarios.config.mission import load_scenario
-from leafnbv.scenarios.mission.session import run_mission
-from leafnbv.scenarios.mission.outputs import write_final
-from leafnbv.scenarios.config.plants import load_cloud
 from leafnbv.scenarios.viz.mission_png import build
-from leafnbv.scenarios.viz.mission_rrd import PIECE_S, flight_steps, log_mission
+from leafnbv.scenarios.viz.mission_rrd import PIECE_S, flight_steps
 from leafnbv.scenarios.viz.readback import read_recording
 
-REDUCED = ["views.n_rows=3", "camera.width=160", "camera.height=90", 'planner.budget="B1"', "output.meshes=false",
-           "output.figure=false"]
 ACCUMULATE = [{"timeline": t, "range": {"start": None, "end": 0}} for t in ("step", "sim_time")]
 
 
 @pytest.fixture(scope="module")
-def mission(tmp_path_factory):
-    out = tmp_path_factory.mktemp("mission")
-    _, s = load_scenario(SCENARIOS_DIR / "demo.toml", REDUCED)
-    rec = run_mission(s, load_cloud(s.plant), progress=False)
-    write_final(rec, out)
-    log_mission(rec, out / "mission.rrd")
-    summary = json.loads((out / "summary.json").read_text())
-    return rec, summary, read_recording(out / "mission.rrd")
+def mission(reduced_demo):
+    """``(record, summary.json, recording)`` of the shared reduced demo."""
+    summary = json.loads((reduced_demo.out / "summary.json").read_text())
+    return reduced_demo.record, summary, read_recording(reduced_demo.out / "mission.rrd")
 
 
 @pytest.mark.slow
