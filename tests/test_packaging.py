@@ -171,10 +171,11 @@ def test_the_wheel_installs_one_namespace(installed, tmp_path):
 def test_the_installed_package_runs_the_demo(installed, tmp_path):
     """Presets and the bundled plant are package data: a non-editable install flies the demo from anywhere."""
     out = tmp_path / "demo"
+    # no figure: the presets and the plant found as package data are the case (the figure cost ~1.5 CPU-s)
     r = _run_installed(installed, ["-m", "leafnbv.scenarios.cli", "--json", "run", "demo", "--out", str(out),
                                    "--set", "views.n_rows=3", "--set", "camera.width=160", "--set", "camera.height=90",
                                    "--set", 'planner.budget="B1"', "--set", "output.meshes=false",
-                                   "--set", "output.rrd=false"], tmp_path)
+                                   "--set", "output.rrd=false", "--set", "output.figure=false"], tmp_path)
     assert r.returncode == 0, r.stderr[-2000:]
     assert '"status": "COMPLETED"' in r.stdout and (out / "summary.json").exists()
 
