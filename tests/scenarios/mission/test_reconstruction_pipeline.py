@@ -45,14 +45,18 @@ def _pipeline(method="raw", labels="model", estimate="truth", registration=False
                                model, keys, np.array([[1, 7]]))
 
 
-def _fly(pipe, poses, noise, estimate="truth", seed=0):
+def _fly(pipe, poses, noise, estimate="truth", seed=0, *more):
+    """``pipe`` (and each of ``more``) fed the frames rendered at ``poses``: each pipeline gets the same frames
+    and pose estimates (one render per pose, not one per pipeline)."""
     est = PoseEstimator(EstimateModel(estimate), np.random.default_rng(seed), np.zeros(3))
     rng = np.random.default_rng(seed + 1)
     with SimWorld() as w:
         _scene(w)
         for i, (cam, dist) in enumerate(poses):
             frame = render(w, cam, K, noise, rng)
-            pipe.add(i, frame, est.estimate(cam, dist), dist)
+            pose = est.estimate(cam, dist)
+            for p in (pipe, *more):
+                p.add(i, frame, pose, dist)
     return pipe
 
 
@@ -73,8 +77,9 @@ def test_model_labels_come_from_geometry():
 def test_fusion_averages_the_views_where_they_agree():
     noise = NoiseModel(correlation_px=0.0, flying_pixels=0.0, holes=0.0, dropout=0.0)
     # a label tolerance far above the noise, so that labelling does not truncate the noise it is measured by
-    raw = _fly(_pipeline("raw", noise=noise, tol=0.03), POSES, noise)
-    fused = _fly(_pipeline("fused", noise=noise, tol=0.03), POSES, noise)
+    # both pipelines fed the same five frames (before: two flights with the same seeds rendered them twice)
+    raw, fused = _pipeline("raw", noise=noise, tol=0.03), _pipeline("fused", noise=noise, tol=0.03)
+    _fly(raw, POSES, noise, "truth", 0, fused)
 
     def spread(pipe):
         p, _ = pipe.cloud()
