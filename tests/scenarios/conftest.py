@@ -1,4 +1,5 @@
-"""Fixtures of the scenario tests: small sweep files over the offline grid."""
+"""Fixtures of the scenario tests: small sweep files over the offline grid, and the reduced demo run shared by the
+tests that read its outputs."""
 
 from functools import partial
 from pathlib import Path
@@ -34,11 +35,11 @@ def sweep_file(tmp_path):
 
 REDUCED_DEMO = ["views.n_rows=3", "camera.width=160", "camera.height=90", 'planner.budget="B1"', "output.meshes=false"]
 """The reduced demo (3 rows of views, a small camera, budget B1) with its recording and figure on: the one run
-of :func:`reduced_demo` (the tour of tests/scenarios/mission/test_demo_tour_pin.py, with outputs)."""
+of :func:`reduced_demo_run` (the tour of tests/scenarios/mission/test_demo_tour_pin.py, with outputs)."""
 
 
 @pytest.fixture(scope="session")
-def reduced_demo(tmp_path_factory):
+def reduced_demo_run(tmp_path_factory):
     """One reduced demo mission through ``leafnbv run``'s path (``run_scenario``), shared by the tests that
     read its outputs (once per xdist worker that gets one of them): ``SimpleNamespace(overrides, summary, out,
     record, fixed_density_calls)``, ``overrides`` being :data:`REDUCED_DEMO`.
@@ -46,7 +47,8 @@ def reduced_demo(tmp_path_factory):
     ``summary`` is what ``run_scenario`` returned; ``out`` its folder (summary.json, steps.csv,
     reconstruction.ply, mission.png, mission.rrd); ``record`` the ``MissionRecord`` the run wrote them from
     (caught on its way out of ``session.run_mission``); ``fixed_density_calls`` how often the mission computed
-    the fixed-density F1.  Readers only: a test must not write into ``out``."""
+    the fixed-density F1.  Readers only: a test must not write into ``out``.  Per worker, not across them: the
+    record is an object in this process (and results are not pickled)."""
     from types import SimpleNamespace
 
     import leafnbv.scenarios.evaluation.fixed_density as fd
@@ -61,4 +63,5 @@ def reduced_demo(tmp_path_factory):
         mp.setattr(session, "run_mission", lambda *a, **k: records.append(real_run(*a, **k)) or records[-1])
         summary = run_scenario(SCENARIOS_DIR / "demo.toml", REDUCED_DEMO, out, progress=False)
     (record,) = records
-    return SimpleNamespace(overrides=list(REDUCED_DEMO), summary=summary, out=out, record=record, fixed_density_calls=len(calls))
+    return SimpleNamespace(overrides=list(REDUCED_DEMO), summary=summary, out=out, record=record,
+                           fixed_density_calls=len(calls))

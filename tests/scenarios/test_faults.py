@@ -214,8 +214,9 @@ def test_spawn_without_a_display_says_so_and_keeps_the_recording(tmp_path, capsy
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     out = tmp_path / "out"
-    # no figure: the recording and what is said about it are what is checked
-    assert main(["run", str(DEMO), "--out", str(out), "--spawn", *SMALL_MISSION, "--set", "output.figure=false"]) == 0
+    # one view and no figure: the recording and what is said about it are what is checked, for a tour of any length
+    one_view = ["--set", "output.figure=false", "--set", "views.n_columns=1", "--set", "views.n_rows=1"]
+    assert main(["run", str(DEMO), "--out", str(out), "--spawn", *SMALL_MISSION, *one_view]) == 0
     std = capsys.readouterr()
     warning = [line for line in std.err.splitlines() if line.startswith("warning:")]
     assert len(warning) == 1 and "--spawn: no display" in warning[0] and "viewer was not opened" in warning[0]

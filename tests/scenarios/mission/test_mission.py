@@ -38,7 +38,7 @@ def test_every_preset_runs_reduced(preset, tmp_path, monkeypatch, request):
     kind, _ = load_scenario(preset)
     out = tmp_path / "out"
     if preset == DEMO:  # the reduced demo is the run the tests reading its outputs share (tests/scenarios/conftest.py)
-        run = request.getfixturevalue("reduced_demo")
+        run = request.getfixturevalue("reduced_demo_run")
         assert run.overrides == REDUCED["mission"]
         s, out, f1_calls = run.summary, run.out, run.fixed_density_calls
     else:
@@ -71,16 +71,16 @@ def test_every_preset_runs_reduced(preset, tmp_path, monkeypatch, request):
 
 
 @pytest.mark.slow
-def test_mission_is_deterministic_and_compare_prints_both(tmp_path, reduced_demo):
+def test_mission_is_deterministic_and_compare_prints_both(tmp_path, reduced_demo_run):
     # the shared reduced demo (recording and figure on) and the same mission again without them: what is written
     # afterwards is no part of the mission, so the numbers must be the same
-    assert reduced_demo.overrides == REDUCED["mission"]
-    a = reduced_demo.summary
+    assert reduced_demo_run.overrides == REDUCED["mission"]
+    a = reduced_demo_run.summary
     b = run_scenario(DEMO, REDUCED["mission"] + ["output.rrd=false", "output.figure=false"], tmp_path / "b",
                      progress=False)
     for k in ("views", "flown_tour_m", "f1", "reconstruction_points"):
         assert a[k] == b[k]
-    table = compare([reduced_demo.out, tmp_path / "b"])
+    table = compare([reduced_demo_run.out, tmp_path / "b"])
     assert "flown_tour_m" in table and table.count("COMPLETED") == 2
 
 

@@ -1,7 +1,7 @@
 """The mission's recording and figure, read back: blueprint, entities, timelines, curves, the flown path.
 
 The reduced demo mission (3 rows of views, a small camera, budget B1) shared by the tests that read its
-outputs (``reduced_demo`` in tests/scenarios/conftest.py: ``leafnbv run``'s path, whose recording is written
+outputs (``reduced_demo_run`` in tests/scenarios/conftest.py: ``leafnbv run``'s path, whose recording is written
 by ``log_mission``) is read back with the SDK (``rerun.chunk.RrdReader``).
 """
 
@@ -18,10 +18,10 @@ ACCUMULATE = [{"timeline": t, "range": {"start": None, "end": 0}} for t in ("ste
 
 
 @pytest.fixture(scope="module")
-def mission(reduced_demo):
+def mission(reduced_demo_run):
     """``(record, summary.json, recording)`` of the shared reduced demo."""
-    summary = json.loads((reduced_demo.out / "summary.json").read_text())
-    return reduced_demo.record, summary, read_recording(reduced_demo.out / "mission.rrd")
+    summary = json.loads((reduced_demo_run.out / "summary.json").read_text())
+    return reduced_demo_run.record, summary, read_recording(reduced_demo_run.out / "mission.rrd")
 
 
 @pytest.mark.slow
