@@ -85,7 +85,9 @@ def test_a_mission_on_last_weeks_scan_runs_from_the_cli(tmp_path, capsys, last_w
     moved[:3, 3] = (0.02, -0.01, 0.0)
     path = write_xyz(transform_cloud(read_plant(last_week), moved), tmp_path / "last_week.xyz")
     args = ["--json", "run", str(SCENARIOS_DIR / "demo.toml"), "--out", str(tmp_path / "run"), "--no-rrd"]
-    for ov in REDUCED + ['planner.model="prior"', f'planner.prior_file="{path}"']:
+    # one view: the prior's registration (before any flight) and the CLI's path to the summary are the case
+    one_view = ["views.n_columns=1", "views.n_rows=1"]
+    for ov in REDUCED + one_view + ['planner.model="prior"', f'planner.prior_file="{path}"']:
         args += ["--set", ov]
     assert main(args) == 0
     s = json.loads((tmp_path / "run" / "summary.json").read_text())
