@@ -85,7 +85,9 @@ def test_a_mission_on_last_weeks_scan_runs_from_the_cli(tmp_path, capsys, last_w
     moved[:3, 3] = (0.02, -0.01, 0.0)
     path = write_xyz(transform_cloud(read_plant(last_week), moved), tmp_path / "last_week.xyz")
     args = ["--json", "run", str(SCENARIOS_DIR / "demo.toml"), "--out", str(tmp_path / "run"), "--no-rrd"]
-    for ov in REDUCED + ['planner.model="prior"', f'planner.prior_file="{path}"']:
+    # one view: the prior's registration (before any flight) and the CLI's path to the summary are the case
+    one_view = ["views.n_columns=1", "views.n_rows=1"]
+    for ov in REDUCED + one_view + ['planner.model="prior"', f'planner.prior_file="{path}"']:
         args += ["--set", ov]
     assert main(args) == 0
     s = json.loads((tmp_path / "run" / "summary.json").read_text())
@@ -120,7 +122,8 @@ def test_a_prior_file_counts_by_its_content_in_the_run_id(tmp_path):
 def test_the_model_sources_preset_expands_and_an_offline_grid_plans_on_a_prior(tmp_path):
     sw = load_sweep(SCENARIOS_DIR / "sweeps" / "model_sources.toml")
     assert len(sw.runs) == 1134 and sw.duplicates == 234  # truth runs do not depend on prior_age
-    small = ['plants.cultivars=["B"]', "plants.stages=[3]", "plants.voxel=0.004", 'planner.budgets=["B1"]',
+    # a 6 mm model: the prior, its cylinder and G are what is checked, at any model density (4 mm cost ~3 CPU-s more)
+    small = ['plants.cultivars=["B"]', "plants.stages=[3]", "plants.voxel=0.006", 'planner.budgets=["B1"]',
              'planner.methods=["cig"]', "run.workers=1"]
     rows = {}
     for model in ("truth", "prior", "observed"):
