@@ -11,7 +11,6 @@ import pytest
 from leafnbv import SCENARIOS_DIR
 from leafnbv.scenarios.config.mission import load_scenario
 from leafnbv.scenarios.mavlink.scan import plan_scan
-from leafnbv.scenarios.mission.session import run_mission
 from leafnbv.scenarios.config.plants import load_cloud
 
 DEMO = SCENARIOS_DIR / "demo.toml"
@@ -37,9 +36,11 @@ def reduced_demo():
     return s, load_cloud(s.plant)
 
 
-def test_reduced_demo_flies_the_pinned_tour(reduced_demo):
-    s, cloud = reduced_demo
-    rec = run_mission(s, cloud, progress=False)
+def test_reduced_demo_flies_the_pinned_tour(reduced_demo_run):
+    """The reduced demo as ``leafnbv run`` flies it: the session-wide run (tests/scenarios/conftest.py), whose
+    overrides are this file's."""
+    assert reduced_demo_run.overrides == REDUCED
+    rec = reduced_demo_run.record
     assert str(rec.status) == "COMPLETED"
     assert rec.sequence == DEMO_VIEWS
     assert [st.view for st in rec.steps] == DEMO_VIEWS
