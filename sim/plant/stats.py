@@ -74,11 +74,22 @@ def leaf_area_m2(p: np.ndarray, cell: float = AREA_CELL) -> float:
     uv = (p - c) @ axes.T / cell
     est = []
     for shift in (0.0, 0.5):  # two grid offsets, averaged: the count depends on where the rim falls
-        occupied = {(int(a), int(b)) for a, b in np.unique(np.floor(uv + shift).astype(np.int64), axis=0)}
-        rim = sum(any((a + da, b + db) not in occupied for da, db in ((1, 0), (-1, 0), (0, 1), (0, -1)))
-                  for a, b in occupied)
+        occupied, stride = _cell_keys(np.floor(uv + shift).astype(np.int64), margin=1)
+        occupied = np.unique(occupied)
+        neighbours = occupied + np.array([[stride], [-stride], [1], [-1]])  # (4, C): the 4-neighbours' keys
+        rim = int(np.count_nonzero(~np.isin(neighbours, occupied).all(axis=0)))
         est.append((len(occupied) - 0.5 * rim) * cell * cell)
     return float(np.mean(est))
+
+
+def _cell_keys(ij: np.ndarray, margin: int = 0) -> tuple[np.ndarray, int]:
+    """One int64 key per row of the (N, 2) int64 cell indices ``ij`` (ordered as the rows are
+    lexicographically), and the stride of the first index; ``margin`` cells are kept free on every side, so
+    the keys of neighbours up to ``margin`` away are distinct and never wrap.  (np.unique over rows is ~10x
+    slower than over these keys.)"""
+    lo = ij.min(axis=0) - margin
+    stride = int(ij[:, 1].max() - lo[1] + 1 + margin)
+    return (ij[:, 0] - lo[0]) * stride + (ij[:, 1] - lo[1]), stride
 
 
 def overlap_fraction(points: np.ndarray, leaf_index: np.ndarray, cell: float = OVERLAP_CELL,
@@ -88,7 +99,7 @@ def overlap_fraction(points: np.ndarray, leaf_index: np.ndarray, cell: float = O
     if len(points) == 0:
         return 0.0
     ij = np.floor(points[:, :2] / cell).astype(np.int64)
-    _, cell_id = np.unique(ij, axis=0, return_inverse=True)
+    _, cell_id = np.unique(_cell_keys(ij)[0], return_inverse=True)  # the cells in the order rows would sort
     cell_id = cell_id.ravel()
     n_cells, n_leaves = cell_id.max() + 1, leaf_index.max() + 1
     top = np.full((n_cells, n_leaves), -np.inf)

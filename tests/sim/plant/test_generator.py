@@ -59,8 +59,8 @@ def test_same_seed_same_plant_other_seed_other_plant():
     assert len(a.cloud) != len(c.cloud) or not np.array_equal(a.cloud.points, c.cloud.points)
 
 
-def test_organs_and_classes():
-    early, late = generate_plant("A", 1), generate_plant("A", 13)
+def test_organs_and_classes(generated):
+    early, late = generated("A", 1), generated("A", 13)
     assert FLOWER not in early.cloud.class_counts() and BERRY not in early.cloud.class_counts()
     counts = late.cloud.instance_counts()
     assert counts[FLOWER] == 12 and counts[BERRY] == 10 and counts[EMERGENT_LEAF] == 2
@@ -83,13 +83,13 @@ def test_generated_file_reads_like_a_scan(tmp_path):
 
 
 @pytest.mark.parametrize("cultivar", ["A", "B"])
-def test_leaf_count_and_occlusion_rise_with_stage(cultivar):
+def test_leaf_count_and_occlusion_rise_with_stage(cultivar, generated):
     def hidden(stage):
-        c = generate_plant(cultivar, stage, 0).cloud
+        c = generated(cultivar, stage, 0).cloud  # the plant counted below, not built a second time
         return occlusion_estimate(c, voxel=0.004, hpr_radius=5.0, n_azimuth=8).hidden_fraction
 
-    early = [generate_plant(cultivar, s, 0).cloud.n_leaves for s in (1, 2)]
-    late = [generate_plant(cultivar, s, 0).cloud.n_leaves for s in (13, 14)]
+    early = [generated(cultivar, s, 0).cloud.n_leaves for s in (1, 2)]
+    late = [generated(cultivar, s, 0).cloud.n_leaves for s in (13, 14)]
     assert min(late) > max(early)
     h_early, h_late = hidden(1), hidden(13)
     assert h_late > h_early + 0.1

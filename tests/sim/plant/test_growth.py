@@ -57,16 +57,16 @@ def test_a_leaf_of_stage_k_is_the_same_leaf_at_k_plus_1(cultivar):
     assert gone_total / (gone_total + kept_total) < 0.15  # rarely vanishes
 
 
-def test_young_leaves_grow_and_old_leaves_spread():
+def test_young_leaves_grow_and_old_leaves_spread(generated):
     life = plant_life("A", 0)
     leaf = next(lf for lf in life.leaves if lf.unfolds == 6)  # unfolds at stage 6, present for several stages
-    areas = [generate_plant("A", k, 0).leaf_area_m2 for k in (6, 7, 8)]
-    keys = [generate_plant("A", k, 0).cloud.leaf_keys for k in (6, 7, 8)]
+    areas = [generated("A", k, 0).leaf_area_m2 for k in (6, 7, 8)]
+    keys = [generated("A", k, 0).cloud.leaf_keys for k in (6, 7, 8)]
     mine = [a[(kk[:, 0] == LEAF) & (kk[:, 1] == leaf.id)][0] for a, kk in zip(areas, keys)]
     assert mine[0] < mine[1] < mine[2]  # expanding
     assert mine[1] / mine[0] > 1.5
     # petiole elevation falls with age: the leaf's centroid gets lower relative to its distance out
-    p6, p12 = generate_plant("A", 6, 0).cloud, generate_plant("A", 12, 0).cloud
+    p6, p12 = generated("A", 6, 0).cloud, generated("A", 12, 0).cloud
 
     def slope(c):
         k = int(np.flatnonzero((c.leaf_keys[:, 0] == LEAF) & (c.leaf_keys[:, 1] == leaf.id))[0])
@@ -77,12 +77,12 @@ def test_young_leaves_grow_and_old_leaves_spread():
     assert slope(p12) < slope(p6)
 
 
-def test_flowers_become_berries_under_the_same_id():
+def test_flowers_become_berries_under_the_same_id(generated):
     life = plant_life("A", 0)
     set_fruit = [t for t in life.trusses if 1 <= t.opens < t.sets <= N_STAGES]
     assert len(set_fruit) >= 5
     t = set_fruit[0]
-    before, after = generate_plant("A", t.sets - 1, 0).cloud, generate_plant("A", t.sets, 0).cloud
+    before, after = generated("A", t.sets - 1, 0).cloud, generated("A", t.sets, 0).cloud
     assert np.any((before.class_ids == FLOWER) & (before.instance_ids == t.id))
     assert np.any((after.class_ids == BERRY) & (after.instance_ids == t.id))
     for c in (before, after):  # its stalk keeps its stem id

@@ -1,6 +1,8 @@
 """Plant statistics of issue 24 (``sim/plant/stats``) on small plants whose answers are known, and the
 generator's morphology knobs: deterministic, neutral by default, each moving what it names."""
 
+from functools import lru_cache, partial
+
 import numpy as np
 import pytest
 
@@ -81,8 +83,16 @@ def test_neutral_morphology_is_the_preset_and_knobs_are_deterministic():
     assert not np.array_equal(a.points, base.points)
 
 
-def test_knobs_move_the_statistic_they_name():
-    p = lambda **kw: plant_stats(generate_plant("A", 6, 0, GenParams(morphology=Morphology(**kw))).cloud)
+_stats = lru_cache(maxsize=16)(plant_stats)  # a PlantCloud hashes by identity: keyed by the memoised plant
+
+
+def _stats_of(generated, **kw):
+    """``plant_stats`` of plant A6 (seed 0) with morphology ``kw``; the neutral plant's is shared by the tests."""
+    return _stats(generated("A", 6, 0, GenParams(morphology=Morphology(**kw))).cloud)
+
+
+def test_knobs_move_the_statistic_they_name(generated):
+    p = partial(_stats_of, generated)
     base = p()
     assert p(leaf_area=1.4).leaf_area_cm2 == pytest.approx(1.4 * base.leaf_area_cm2, rel=0.06)
     fewer = p(leaf_keep=0.6)
@@ -100,8 +110,8 @@ def test_morphology_out_of_range_is_refused():
         Morphology(clump=1.5)
 
 
-def test_upright_makes_a_taller_narrower_plant():
-    p = lambda **kw: plant_stats(generate_plant("A", 6, 0, GenParams(morphology=Morphology(**kw))).cloud)
+def test_upright_makes_a_taller_narrower_plant(generated):
+    p = partial(_stats_of, generated)
     base, up = p(), p(upright=0.4)
     assert up.height_m > base.height_m + 0.005 and up.reach_m < base.reach_m - 0.02
     assert up.cylinder_aspect > base.cylinder_aspect + 0.1
@@ -111,14 +121,14 @@ def test_upright_makes_a_taller_narrower_plant():
         Morphology(upright=1.2)
 
 
-def test_hanging_leaves_reach_below_the_rim_and_rest_on_it_inside_the_pot():
+def test_hanging_leaves_reach_below_the_rim_and_rest_on_it_inside_the_pot(generated):
     from leafnbv.sim.plant.cloud import EMERGENT_LEAF, STEM
 
     params = GenParams()
     rim_z, rim_r = params.pot_height, params.pot_radius
 
     def organs_of(**kw):
-        cloud = generate_plant("A", 6, 0, GenParams(morphology=Morphology(**kw))).cloud
+        cloud = generated("A", 6, 0, GenParams(morphology=Morphology(**kw))).cloud
         p = cloud.points[np.isin(cloud.class_ids, (LEAF, STEM, EMERGENT_LEAF))]
         return p, np.hypot(p[:, 0], p[:, 1])
 
