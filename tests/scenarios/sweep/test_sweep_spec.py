@@ -1,6 +1,7 @@
 """Sweep files: expansion into runs, stable ids, batches, and errors that name what is wrong."""
 
 import json
+from functools import lru_cache
 
 import pytest
 
@@ -8,6 +9,13 @@ from leafnbv import SCENARIOS_DIR
 from leafnbv.scenarios.config.offline import ConfigError
 from leafnbv.scenarios.sweep.driver import batches
 from leafnbv.scenarios.sweep.spec import load_sweep, prepare_key
+
+
+@lru_cache(maxsize=None)
+def shipped(name: str):
+    """``load_sweep`` of a shipped sweep file, once per worker (the tests only read it): the closed-loop noise
+    sweep alone expands 2,268 missions (~2 CPU-s); two tests read it."""
+    return load_sweep(SCENARIOS_DIR / "sweeps" / name)
 
 
 def test_axes_expand_into_runs_with_stable_ids(tmp_path, sweep_file):
@@ -25,7 +33,7 @@ def test_axes_expand_into_runs_with_stable_ids(tmp_path, sweep_file):
     assert len(dup.runs) == 8 and dup.duplicates == 8
     # the plain scenario is a sweep without axes and gives the same ids as the sweep built on it
     assert {r.id for r in load_sweep(SCENARIOS_DIR / "paper_offline.toml").runs} == \
-           {r.id for r in load_sweep(SCENARIOS_DIR / "sweeps" / "paper.toml").runs}
+           {r.id for r in shipped("paper.toml").runs}
 
 
 def test_unquoted_dotted_keys_mean_the_same_as_quoted(tmp_path, sweep_file):
@@ -71,7 +79,7 @@ def test_mission_and_grid_bases_expand(tmp_path):
     sw = load_sweep(p)
     assert sw.base_kind == "mission" and len(sw.runs) == 6 and {r.kind for r in sw.runs} == {"mission"}
     assert sorted({r.config["scenario"]["seed"] for r in sw.runs}) == [0, 1, 2]
-    noise = load_sweep(SCENARIOS_DIR / "sweeps" / "closed_loop_noise.toml")
+    noise = shipped("closed_loop_noise.toml")
     assert len(noise.runs) == 28 * 3 * 3 * 3 * 3
 
 
@@ -97,8 +105,8 @@ def test_missing_base(tmp_path):
 
 def test_every_shipped_sweep_loads_and_the_settings_sweep_pairs_pot_with_field():
     for f in sorted((SCENARIOS_DIR / "sweeps").glob("*.toml")):
-        assert load_sweep(f).runs, f.name
-    sw = load_sweep(SCENARIOS_DIR / "sweeps" / "settings_b1.toml")
+        assert shipped(f.name).runs, f.name
+    sw = shipped("settings_b1.toml")
     settings = [r.config["scenario"]["plant"]["setting"] for r in sw.runs]
     assert len(sw.runs) == 36 and settings.count("pot") == settings.count("field") == 18
     assert {r.config["scenario"]["planner"]["budget"] for r in sw.runs} == {"B1"}
