@@ -1,5 +1,6 @@
 """Sweeps: the results store, executors agreeing, killed workers and stopped sweeps losing nothing, reports."""
 
+import fcntl
 import json
 import multiprocessing
 import os
@@ -177,14 +178,57 @@ def _done_in(out) -> int:
         return 0  # not created yet
 
 
+STOPPED = {"stages": "[1, 2, 3]", "voxel": 0.003}
+"""The sweep the stopped-sweep tests stop: 12 runs (stages 1-3; 16 with stage 4 checked nothing more)."""
+
+
+@pytest.fixture(scope="session")
+def warm_stopped_cache(tmp_path_factory):
+    """``warm(spec) -> folder``: a visibility cache holding every plant of the sweep file ``spec``, computed
+    once for the whole run (the xdist workers share the folder; the first to take the lock fills it, the
+    others wait and read it).  Only for the ``STOPPED`` sweep: one cache, filled once.
+
+    The stopped sweep itself starts on a cold cache (so that its runs take long enough to be stopped
+    mid-way); the resumed sweep, whose assertions are about what it runs and not how fast, reads this one
+    instead of computing again, in each of the five variants, the HPR visibility of the plants the stopped
+    sweep had not reached."""
+    base = tmp_path_factory.getbasetemp()
+    root = base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base  # as tests/conftest.py's cache
+    cache, done = root / "stopped-sweep-cache", root / "stopped-sweep-cache.done"
+
+    def warm(spec):
+        with open(root / "stopped-sweep-cache.lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            if not done.exists():
+                import leafnbv.scenarios.sweep.worker as worker
+                from leafnbv.scenarios.sweep.driver import batches
+
+                work = root / "stopped-sweep-warm"
+                old = os.environ.get("LEAFNBV_CACHE")
+                os.environ["LEAFNBV_CACHE"] = str(cache)
+                try:
+                    worker._prepared.cache_clear()  # prepare each plant here, into this cache
+                    for batch in batches(load_sweep(spec).runs):
+                        rid, cfg = batch[0]
+                        worker.execute_run(cfg, work / rid)  # one run of each plant: its prepared plant
+                finally:
+                    if old is None:
+                        os.environ.pop("LEAFNBV_CACHE", None)
+                    else:
+                        os.environ["LEAFNBV_CACHE"] = old
+                    worker._prepared.cache_clear()  # not kept under another cache's name
+                done.touch()
+        return cache
+    return warm
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("sig, workers", [(signal.SIGKILL, 1), (signal.SIGKILL, 2), (signal.SIGTERM, 2),
                                          (signal.SIGINT, 1), (signal.SIGINT, 2)],
                          ids=["killed", "killed-pool", "terminated-pool", "ctrl-c", "ctrl-c-pool"])
-def test_a_stopped_sweep_resumes_without_losing_or_redoing(tmp_path, sig, workers, sweep_file):
-    # 12 runs (stages 1-3; 16 with stage 4 checked nothing more); a cold cache: the runs take long enough to
-    # stop mid-way
-    spec = sweep_file(stages="[1, 2, 3]", voxel=0.003)
+def test_a_stopped_sweep_resumes_without_losing_or_redoing(tmp_path, sig, workers, sweep_file, warm_stopped_cache):
+    # a cold cache: the runs take long enough to stop mid-way
+    spec = sweep_file(**STOPPED)
     n = len(load_sweep(spec).runs)
     out, cache = tmp_path / "out", tmp_path / "cache"
     proc = _sweep_process(spec, out, cache, workers)
@@ -202,7 +246,9 @@ def test_a_stopped_sweep_resumes_without_losing_or_redoing(tmp_path, sig, worker
     wait_until(lambda: not _running(out), 10, "the stopped sweep's worker processes gone",
                poll=0.1, detail=lambda: f": still running {_running(out)}")
     assert sweep_status(spec, out)["pending"] == n - len(before)
-    proc = _sweep_process(spec, out, cache)  # the same command resumes (regression: orphans held the lock)
+    # the same command resumes (regression: orphans held the lock); on the warm cache (what it computes is the
+    # same: a cache hit is the visibility computed)
+    proc = _sweep_process(spec, out, warm_stopped_cache(spec))
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, err
     assert "another sweep is running" not in err
