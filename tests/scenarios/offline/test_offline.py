@@ -1,6 +1,7 @@
 """The offline grid on a reduced scenario, through the one grid engine: outputs, resume, determinism, validation."""
 
 import json
+import shutil
 
 import pytest
 
@@ -57,10 +58,22 @@ def test_grid_outputs_resume_and_determinism(tmp_path):
     assert "| B1 | B1 |" in (tmp_path / "b" / "paper_comparison.md").read_text()
 
 
-def test_a_changed_configuration_is_recomputed_not_reused(tmp_path):
+ONE = SMALL[:3] + ['planner.budgets=["B1"]', 'planner.methods=["rh-cig"]', "run.workers=1"]
+"""One run: RH-CIG at B1 on the stage-1 plant, HPR visibility."""
+
+
+@pytest.fixture(scope="module")
+def one_grid(tmp_path_factory):
+    """The ``ONE`` grid, run once for the tests that start from it (each copies the folder before writing)."""
+    out = tmp_path_factory.mktemp("one") / "h"
+    run_grid(PAPER, out, ONE, progress=False)
+    return out
+
+
+def test_a_changed_configuration_is_recomputed_not_reused(tmp_path, one_grid):
     """Regression: an offline rerun into the same folder reused runs whatever the configuration said."""
-    base = SMALL[:3] + ['planner.budgets=["B1"]', 'planner.methods=["rh-cig"]', "run.workers=1"]
-    run_grid(PAPER, tmp_path, base, progress=False)
+    base = ONE
+    shutil.copytree(one_grid, tmp_path, dirs_exist_ok=True)  # the folder a first ``run_grid(.., base)`` left
     (first,) = _rows(tmp_path, base)
     changed = base + ["planner.window=1", "visibility.radius=5"]
     r = run_grid(PAPER, tmp_path, changed, progress=False)
@@ -95,12 +108,11 @@ def test_paper_preset_loads_with_overrides(tmp_path):
 
 
 @pytest.mark.slow
-def test_rendered_visibility_grid(tmp_path):
-    one = SMALL[:3] + ['planner.budgets=["B1"]', 'planner.methods=["rh-cig"]', "run.workers=1"]
+def test_rendered_visibility_grid(tmp_path, one_grid):
+    one = ONE
     run_grid(PAPER, tmp_path / "r", one + ['visibility.model="render"'], progress=False)
-    run_grid(PAPER, tmp_path / "h", one, progress=False)
     (rendered,) = _rows(tmp_path / "r", one + ['visibility.model="render"'])
-    (hpr,) = _rows(tmp_path / "h", one)
+    (hpr,) = _rows(one_grid, one)
     assert rendered["tour_length_m"] <= rendered["budget_m"] + 1e-9
     assert rendered["reference_points"] != hpr["reference_points"]  # a different G: what the camera sees
     assert json.loads(json.dumps(rendered))["method"] == "rh-cig"
