@@ -191,7 +191,7 @@ def warm_stopped_cache(tmp_path_factory):
     The stopped sweep itself starts on a cold cache (so that its runs take long enough to be stopped
     mid-way); the resumed sweep, whose assertions are about what it runs and not how fast, reads this one
     instead of computing again, in each of the five variants, the HPR visibility of the plants the stopped
-    sweep had not reached."""
+    sweep had not reached (and, in the worker that filled it, finds the prepared plants in memory)."""
     base = tmp_path_factory.getbasetemp()
     root = base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base  # as tests/conftest.py's cache
     cache, done = root / "stopped-sweep-cache", root / "stopped-sweep-cache.done"
@@ -200,23 +200,21 @@ def warm_stopped_cache(tmp_path_factory):
         with open(root / "stopped-sweep-cache.lock", "w") as lock:
             fcntl.flock(lock, fcntl.LOCK_EX)
             if not done.exists():
-                import leafnbv.scenarios.sweep.worker as worker
-                from leafnbv.scenarios.sweep.driver import batches
+                from leafnbv.scenarios.sweep.spec import prepare_key
+                from leafnbv.scenarios.sweep.worker import _prepared
 
-                work = root / "stopped-sweep-warm"
                 old = os.environ.get("LEAFNBV_CACHE")
                 os.environ["LEAFNBV_CACHE"] = str(cache)
                 try:
-                    worker._prepared.cache_clear()  # prepare each plant here, into this cache
-                    for batch in batches(load_sweep(spec).runs):
-                        rid, cfg = batch[0]
-                        worker.execute_run(cfg, work / rid)  # one run of each plant: its prepared plant
+                    # what a sweep worker prepares for each plant (only the resumed sweeps below prepare
+                    # these keys in this process, and they come after: each is computed here, into the cache)
+                    for key in {json.dumps(prepare_key(r.config), sort_keys=True) for r in load_sweep(spec).runs}:
+                        _prepared(key)
                 finally:
                     if old is None:
                         os.environ.pop("LEAFNBV_CACHE", None)
                     else:
                         os.environ["LEAFNBV_CACHE"] = old
-                    worker._prepared.cache_clear()  # not kept under another cache's name
                 done.touch()
         return cache
     return warm
@@ -226,7 +224,8 @@ def warm_stopped_cache(tmp_path_factory):
 @pytest.mark.parametrize("sig, workers", [(signal.SIGKILL, 1), (signal.SIGKILL, 2), (signal.SIGTERM, 2),
                                          (signal.SIGINT, 1), (signal.SIGINT, 2)],
                          ids=["killed", "killed-pool", "terminated-pool", "ctrl-c", "ctrl-c-pool"])
-def test_a_stopped_sweep_resumes_without_losing_or_redoing(tmp_path, sig, workers, sweep_file, warm_stopped_cache):
+def test_a_stopped_sweep_resumes_without_losing_or_redoing(tmp_path, sig, workers, sweep_file, warm_stopped_cache,
+                                                          monkeypatch, capsys):
     # a cold cache: the runs take long enough to stop mid-way
     spec = sweep_file(**STOPPED)
     n = len(load_sweep(spec).runs)
@@ -246,11 +245,17 @@ def test_a_stopped_sweep_resumes_without_losing_or_redoing(tmp_path, sig, worker
     wait_until(lambda: not _running(out), 10, "the stopped sweep's worker processes gone",
                poll=0.1, detail=lambda: f": still running {_running(out)}")
     assert sweep_status(spec, out)["pending"] == n - len(before)
-    # the same command resumes (regression: orphans held the lock); on the warm cache (what it computes is the
-    # same: a cache hit is the visibility computed)
-    proc = _sweep_process(spec, out, warm_stopped_cache(spec))
-    _, err = proc.communicate(timeout=300)
-    assert proc.returncode == 0, err
+    # the same command resumes (regression: orphans held the lock: the driver's lock is a record lock, which
+    # another process holding it denies to this one as to a subprocess). In this process: what is under test
+    # is the store the stopped sweep left, not a second process start; on the warm cache (a cache hit is the
+    # visibility computed)
+    from leafnbv.scenarios.cli.main import main
+
+    monkeypatch.setenv("LEAFNBV_CACHE", str(warm_stopped_cache(spec)))
+    capsys.readouterr()
+    code = main(["sweep", str(spec), "--out", str(out), "--workers", "1"])
+    err = capsys.readouterr().err
+    assert code == 0, err
     assert "another sweep is running" not in err
     after = {r["id"]: r for r in ResultStore(out).rows()}
     assert len(after) == n and all(r["status"] == "done" and r["attempts"] == 1 for r in after.values())
