@@ -274,14 +274,21 @@ def test_a_finished_run_missing_from_the_store_is_adopted_not_rerun(tmp_path, sw
 
 
 # ------------------------------------------------------ failures and report
-def test_failed_runs_are_recorded_and_retried_only_on_request(tmp_path, sweep_file):
-    plants = tmp_path / "plants"
-    plants.mkdir()
+@pytest.fixture(scope="module")
+def good_and_broken(tmp_path_factory):
+    """A plants folder of two files: a good plant (B stage 1) and one with a bad number on line 3.  Shared by
+    the tests that only read it."""
     from leafnbv.sim.plant.generator import generate_plant
     from leafnbv.sim.plant.io import write_plant
 
+    plants = tmp_path_factory.mktemp("plants")
     write_plant(generate_plant("B", 1, 0).cloud.voxel_downsample(0.004), plants / "good.xyz")
     (plants / "broken.xyz").write_text("//X Y Z R G B class instance\n1 2 3 4 5 6 1 0\n1 2 oops 4 5 6 1 0\n")
+    return plants
+
+
+def test_failed_runs_are_recorded_and_retried_only_on_request(tmp_path, sweep_file, good_and_broken):
+    plants = good_and_broken
     spec = sweep_file(extra=f'"plants.plants_dir" = "{plants}"')
     r = run_sweep(spec, tmp_path / "out", "inprocess", progress=False)
     assert r["done"] == 4 and r["failed"] == 4 and r["pending"] == 0
@@ -293,18 +300,13 @@ def test_failed_runs_are_recorded_and_retried_only_on_request(tmp_path, sweep_fi
     assert {x["attempts"] for x in ResultStore(tmp_path / "out").rows(status="failed")} == {2}
 
 
-def test_a_sweep_with_failed_runs_exits_2_saying_how_many_as_offline_does(tmp_path, sweep_file, capsys):
+def test_a_sweep_with_failed_runs_exits_2_saying_how_many_as_offline_does(tmp_path, sweep_file, capsys,
+                                                                         good_and_broken):
     """Regression (issue 22, 6): ``leafnbv sweep`` exited 0 with half its runs failed (also with
     --retry-failed) where ``leafnbv offline`` exits 2 on the same input."""
     from leafnbv.scenarios.cli.main import main
 
-    plants = tmp_path / "plants"
-    plants.mkdir()
-    from leafnbv.sim.plant.generator import generate_plant
-    from leafnbv.sim.plant.io import write_plant
-
-    write_plant(generate_plant("B", 1, 0).cloud.voxel_downsample(0.004), plants / "good.xyz")
-    (plants / "broken.xyz").write_text("//X Y Z R G B class instance\n1 2 3 4 5 6 1 0\n1 2 oops 4 5 6 1 0\n")
+    plants = good_and_broken
     spec, out = sweep_file(extra=f'"plants.plants_dir" = "{plants}"'), str(tmp_path / "out")
     for retry in ([], ["--retry-failed"]):
         assert main(["sweep", str(spec), "--out", out, "--workers", "1", *retry]) == 2
