@@ -5,7 +5,7 @@ import pytest
 
 from leafnbv.sim.plant import growth
 from leafnbv.sim.plant.cloud import BERRY, EMERGENT_LEAF, FLOWER, LEAF, STEM
-from leafnbv.sim.plant.generator import STALK_ID0, generate_plant, generate_series
+from leafnbv.sim.plant.generator import STALK_ID0, generate_plant
 from leafnbv.sim.plant.growth import plant_life
 from leafnbv.sim.plant.stages import N_STAGES, stage_spec
 
@@ -31,8 +31,8 @@ def test_the_life_has_the_published_counts_at_every_stage(cultivar):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("cultivar", ["A", "B"])
-def test_a_leaf_of_stage_k_is_the_same_leaf_at_k_plus_1(cultivar):
-    series = generate_series(cultivar, range(1, N_STAGES + 1), seed=0)
+def test_a_leaf_of_stage_k_is_the_same_leaf_at_k_plus_1(cultivar, series_of):
+    series = series_of(cultivar, range(1, N_STAGES + 1), seed=0)  # generate_series; later tests read its plants
     unfolds = {lf.id: lf.unfolds for lf in plant_life(cultivar, 0).leaves}
     gone_total = kept_total = 0
     ever = set()
