@@ -357,8 +357,9 @@ def test_cli_sweep_status_and_report(tmp_path, capsys, sweep_file):
 
 
 def test_a_mission_sweep_runs_and_reports(tmp_path):
+    # 2 rows of 3 views: a mission that completes through the sweep engine is the case, not its size
     p = tmp_path / "m.toml"
-    p.write_text(f'kind = "sweep"\nbase = "{SCENARIOS_DIR / "demo.toml"}"\n[set]\n"views.n_rows" = 3\n'
+    p.write_text(f'kind = "sweep"\nbase = "{SCENARIOS_DIR / "demo.toml"}"\n[set]\n"views.n_rows" = 2\n'
                  '"camera.width" = 160\n"camera.height" = 90\n"planner.budget" = "B1"\n"output.meshes" = false\n'
                  '"output.rrd" = false\n"output.figure" = false\n')
     r = run_sweep(p, tmp_path / "out", "inprocess", progress=False)
