@@ -1,6 +1,5 @@
 """Sweeps: the results store, executors agreeing, killed workers and stopped sweeps losing nothing, reports."""
 
-import fcntl
 import json
 import multiprocessing
 import os
@@ -182,50 +181,11 @@ STOPPED = {"stages": "[1, 2, 3]", "voxel": 0.003}
 """The sweep the stopped-sweep tests stop: 12 runs (stages 1-3; 16 with stage 4 checked nothing more)."""
 
 
-@pytest.fixture(scope="session")
-def warm_stopped_cache(tmp_path_factory):
-    """``warm(spec) -> folder``: a visibility cache holding every plant of the sweep file ``spec``, computed
-    once for the whole run (the xdist workers share the folder; the first to take the lock fills it, the
-    others wait and read it).  Only for the ``STOPPED`` sweep: one cache, filled once.
-
-    The stopped sweep itself starts on a cold cache (so that its runs take long enough to be stopped
-    mid-way); the resumed sweep, whose assertions are about what it runs and not how fast, reads this one
-    instead of computing again, in each of the five variants, the HPR visibility of the plants the stopped
-    sweep had not reached (and, in the worker that filled it, finds the prepared plants in memory)."""
-    base = tmp_path_factory.getbasetemp()
-    root = base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base  # as tests/conftest.py's cache
-    cache, done = root / "stopped-sweep-cache", root / "stopped-sweep-cache.done"
-
-    def warm(spec):
-        with open(root / "stopped-sweep-cache.lock", "w") as lock:
-            fcntl.flock(lock, fcntl.LOCK_EX)
-            if not done.exists():
-                from leafnbv.scenarios.sweep.spec import prepare_key
-                from leafnbv.scenarios.sweep.worker import _prepared
-
-                old = os.environ.get("LEAFNBV_CACHE")
-                os.environ["LEAFNBV_CACHE"] = str(cache)
-                try:
-                    # what a sweep worker prepares for each plant (only the resumed sweeps below prepare
-                    # these keys in this process, and they come after: each is computed here, into the cache)
-                    for key in {json.dumps(prepare_key(r.config), sort_keys=True) for r in load_sweep(spec).runs}:
-                        _prepared(key)
-                finally:
-                    if old is None:
-                        os.environ.pop("LEAFNBV_CACHE", None)
-                    else:
-                        os.environ["LEAFNBV_CACHE"] = old
-                done.touch()
-        return cache
-    return warm
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("sig, workers", [(signal.SIGKILL, 1), (signal.SIGKILL, 2), (signal.SIGTERM, 2),
                                          (signal.SIGINT, 1), (signal.SIGINT, 2)],
                          ids=["killed", "killed-pool", "terminated-pool", "ctrl-c", "ctrl-c-pool"])
-def test_a_stopped_sweep_resumes_without_losing_or_redoing(tmp_path, sig, workers, sweep_file, warm_stopped_cache,
-                                                          monkeypatch, capsys):
+def test_a_stopped_sweep_resumes_without_losing_or_redoing(tmp_path, sig, workers, sweep_file, capsys):
     # a cold cache: the runs take long enough to stop mid-way
     spec = sweep_file(**STOPPED)
     n = len(load_sweep(spec).runs)
@@ -246,12 +206,13 @@ def test_a_stopped_sweep_resumes_without_losing_or_redoing(tmp_path, sig, worker
                poll=0.1, detail=lambda: f": still running {_running(out)}")
     assert sweep_status(spec, out)["pending"] == n - len(before)
     # the same command resumes (regression: orphans held the lock: the driver's lock is a record lock, which
-    # another process holding it denies to this one as to a subprocess). In this process: what is under test
-    # is the store the stopped sweep left, not a second process start; on the warm cache (a cache hit is the
-    # visibility computed)
+    # another process holding it denies to this one as to a subprocess).  In this process: what is under test
+    # is the store the stopped sweep left, not a second process start.  On the test run's shared cache, not
+    # the stopped sweep's cold one: the first resume computes the visibility its plants lack, the later
+    # variants' read it (a cache hit is the visibility computed), and in one worker the prepared plants are
+    # kept in memory from one resume to the next
     from leafnbv.scenarios.cli.main import main
 
-    monkeypatch.setenv("LEAFNBV_CACHE", str(warm_stopped_cache(spec)))
     capsys.readouterr()
     code = main(["sweep", str(spec), "--out", str(out), "--workers", "1"])
     err = capsys.readouterr().err
