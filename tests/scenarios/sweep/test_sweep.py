@@ -177,14 +177,17 @@ def _done_in(out) -> int:
         return 0  # not created yet
 
 
+STOPPED = {"stages": "[1, 2, 3]", "voxel": 0.003}
+"""The sweep the stopped-sweep tests stop: 12 runs (stages 1-3; 16 with stage 4 checked nothing more)."""
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("sig, workers", [(signal.SIGKILL, 1), (signal.SIGKILL, 2), (signal.SIGTERM, 2),
                                          (signal.SIGINT, 1), (signal.SIGINT, 2)],
                          ids=["killed", "killed-pool", "terminated-pool", "ctrl-c", "ctrl-c-pool"])
-def test_a_stopped_sweep_resumes_without_losing_or_redoing(tmp_path, sig, workers, sweep_file):
-    # 12 runs (stages 1-3; 16 with stage 4 checked nothing more); a cold cache: the runs take long enough to
-    # stop mid-way
-    spec = sweep_file(stages="[1, 2, 3]", voxel=0.003)
+def test_a_stopped_sweep_resumes_without_losing_or_redoing(tmp_path, sig, workers, sweep_file, capsys):
+    # a cold cache: the runs take long enough to stop mid-way
+    spec = sweep_file(**STOPPED)
     n = len(load_sweep(spec).runs)
     out, cache = tmp_path / "out", tmp_path / "cache"
     proc = _sweep_process(spec, out, cache, workers)
@@ -202,9 +205,18 @@ def test_a_stopped_sweep_resumes_without_losing_or_redoing(tmp_path, sig, worker
     wait_until(lambda: not _running(out), 10, "the stopped sweep's worker processes gone",
                poll=0.1, detail=lambda: f": still running {_running(out)}")
     assert sweep_status(spec, out)["pending"] == n - len(before)
-    proc = _sweep_process(spec, out, cache)  # the same command resumes (regression: orphans held the lock)
-    _, err = proc.communicate(timeout=300)
-    assert proc.returncode == 0, err
+    # the same command resumes (regression: orphans held the lock: the driver's lock is a record lock, which
+    # another process holding it denies to this one as to a subprocess).  In this process: what is under test
+    # is the store the stopped sweep left, not a second process start.  On the test run's shared cache, not
+    # the stopped sweep's cold one: the first resume computes the visibility its plants lack, the later
+    # variants' read it (a cache hit is the visibility computed), and in one worker the prepared plants are
+    # kept in memory from one resume to the next
+    from leafnbv.scenarios.cli.main import main
+
+    capsys.readouterr()
+    code = main(["sweep", str(spec), "--out", str(out), "--workers", "1"])
+    err = capsys.readouterr().err
+    assert code == 0, err
     assert "another sweep is running" not in err
     after = {r["id"]: r for r in ResultStore(out).rows()}
     assert len(after) == n and all(r["status"] == "done" and r["attempts"] == 1 for r in after.values())
@@ -223,14 +235,21 @@ def test_a_finished_run_missing_from_the_store_is_adopted_not_rerun(tmp_path, sw
 
 
 # ------------------------------------------------------ failures and report
-def test_failed_runs_are_recorded_and_retried_only_on_request(tmp_path, sweep_file):
-    plants = tmp_path / "plants"
-    plants.mkdir()
+@pytest.fixture(scope="module")
+def good_and_broken(tmp_path_factory):
+    """A plants folder of two files: a good plant (B stage 1) and one with a bad number on line 3.  Shared by
+    the tests that only read it."""
     from leafnbv.sim.plant.generator import generate_plant
     from leafnbv.sim.plant.io import write_plant
 
+    plants = tmp_path_factory.mktemp("plants")
     write_plant(generate_plant("B", 1, 0).cloud.voxel_downsample(0.004), plants / "good.xyz")
     (plants / "broken.xyz").write_text("//X Y Z R G B class instance\n1 2 3 4 5 6 1 0\n1 2 oops 4 5 6 1 0\n")
+    return plants
+
+
+def test_failed_runs_are_recorded_and_retried_only_on_request(tmp_path, sweep_file, good_and_broken):
+    plants = good_and_broken
     spec = sweep_file(extra=f'"plants.plants_dir" = "{plants}"')
     r = run_sweep(spec, tmp_path / "out", "inprocess", progress=False)
     assert r["done"] == 4 and r["failed"] == 4 and r["pending"] == 0
@@ -242,18 +261,13 @@ def test_failed_runs_are_recorded_and_retried_only_on_request(tmp_path, sweep_fi
     assert {x["attempts"] for x in ResultStore(tmp_path / "out").rows(status="failed")} == {2}
 
 
-def test_a_sweep_with_failed_runs_exits_2_saying_how_many_as_offline_does(tmp_path, sweep_file, capsys):
+def test_a_sweep_with_failed_runs_exits_2_saying_how_many_as_offline_does(tmp_path, sweep_file, capsys,
+                                                                         good_and_broken):
     """Regression (issue 22, 6): ``leafnbv sweep`` exited 0 with half its runs failed (also with
     --retry-failed) where ``leafnbv offline`` exits 2 on the same input."""
     from leafnbv.scenarios.cli.main import main
 
-    plants = tmp_path / "plants"
-    plants.mkdir()
-    from leafnbv.sim.plant.generator import generate_plant
-    from leafnbv.sim.plant.io import write_plant
-
-    write_plant(generate_plant("B", 1, 0).cloud.voxel_downsample(0.004), plants / "good.xyz")
-    (plants / "broken.xyz").write_text("//X Y Z R G B class instance\n1 2 3 4 5 6 1 0\n1 2 oops 4 5 6 1 0\n")
+    plants = good_and_broken
     spec, out = sweep_file(extra=f'"plants.plants_dir" = "{plants}"'), str(tmp_path / "out")
     for retry in ([], ["--retry-failed"]):
         assert main(["sweep", str(spec), "--out", out, "--workers", "1", *retry]) == 2
@@ -304,8 +318,9 @@ def test_cli_sweep_status_and_report(tmp_path, capsys, sweep_file):
 
 
 def test_a_mission_sweep_runs_and_reports(tmp_path):
+    # 2 rows of 3 views: a mission that completes through the sweep engine is the case, not its size
     p = tmp_path / "m.toml"
-    p.write_text(f'kind = "sweep"\nbase = "{SCENARIOS_DIR / "demo.toml"}"\n[set]\n"views.n_rows" = 3\n'
+    p.write_text(f'kind = "sweep"\nbase = "{SCENARIOS_DIR / "demo.toml"}"\n[set]\n"views.n_rows" = 2\n'
                  '"camera.width" = 160\n"camera.height" = 90\n"planner.budget" = "B1"\n"output.meshes" = false\n'
                  '"output.rrd" = false\n"output.figure" = false\n')
     r = run_sweep(p, tmp_path / "out", "inprocess", progress=False)
