@@ -18,12 +18,16 @@ demo: $(STAMP)
 # (646 tests: 5 min 18 s with 3 workers on 2 quiet cores, CPU-bound: 582 CPU-s; the same tree took 6 min 20 s
 # half an hour later on the same, busier host).
 JOBS ?= $(shell echo $$(( $$(nproc 2>/dev/null || echo 1) + 1 )))
+# Bytecode is written even where the environment says not to (PYTHONDONTWRITEBYTECODE): the three workers and
+# the tests' ~45 subprocesses otherwise compile leafnbv and re-rewrite every test module's asserts each time
+# (collection alone: 3.6 -> 1.7 CPU-s a worker).  __pycache__/ is git-ignored.
+TESTENV := env -u PYTHONDONTWRITEBYTECODE
 test: $(STAMP)
-	$(PY) -m pytest -q -n $(JOBS) --dist worksteal --durations=25
+	$(TESTENV) $(PY) -m pytest -q -n $(JOBS) --dist worksteal --durations=25
 
 # The edit-test loop: everything but the tests marked slow (missions, grids, subprocesses) or interop.
 test-fast: $(STAMP)
-	$(PY) -m pytest -q -n $(JOBS) --dist worksteal -m "not slow and not interop"
+	$(TESTENV) $(PY) -m pytest -q -n $(JOBS) --dist worksteal -m "not slow and not interop"
 
 # The tests against real ground stations (MAVSDK, MAVProxy) and MAVSDK's server plugins, alone; they are
 # part of `make test` too.  REPEAT=20 runs them 20 times in a row.
