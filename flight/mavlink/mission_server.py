@@ -157,7 +157,10 @@ class MissionServer:
         if mtype != TYPE_MISSION:
             return
         seq = int(m.seq)
-        if seq != len(up["items"]):  # out of order or a repeat: ask again for the one we need
+        if seq < len(up["items"]):  # a repeat of one we hold (a duplicating link): our request for the next is
+            return  # out already, and the re-request timer covers its loss; answering each repeat with another
+            # request made the ground send the item again, so every duplicate started an echo that never ended
+        if seq != len(up["items"]):  # out of order: ask again for the one we need
             up["last"] = self.clock()
             self._request(partner, len(up["items"]))
             return

@@ -78,8 +78,10 @@ class Link:
         self.vconn = open_connection(f"udpout:127.0.0.1:{port}", 1, 1)
         if tlog:
             attach_tlog(self.gcs, tlog)
+        self.gcs_faults = {}
+        """The ground side's fault counters (``add_faults``: packets sent, dropped, duplicated...)."""
         if faults.any:
-            add_faults(self.gcs, faults, np.random.default_rng([seed, 1]))
+            self.gcs_faults = add_faults(self.gcs, faults, np.random.default_rng([seed, 1]))
             add_faults(self.vconn, faults, np.random.default_rng([seed, 2]))
         self.vehicle = SimVehicle(self.vconn, world, body, Home(), limits)
         self.thread = threading.Thread(target=self.vehicle.serve, kwargs={"wall_timeout": 60}, daemon=True)
@@ -139,6 +141,11 @@ def test_upload_download_survive_faults(faults):
         lk.close()
     assert len(back) == 60 and all(a.same_as(b) for a, b in zip(items, back))
     assert all(a.same_as(b) for a, b in zip(items, lk.vehicle.mission))
+    if faults.duplicate:
+        # regression: the vehicle answered every repeated item with another request, the ground answered that
+        # with the item again, and each duplicate started an echo: 17,371 packets from the ground for the
+        # ~125 an upload and a download of 60 items take (161 now)
+        assert lk.gcs_faults["sent"] < 3 * 125, lk.gcs_faults
 
 
 def test_vehicle_that_stops_answering_mid_upload():
