@@ -1,6 +1,9 @@
 """A served simulated vehicle for the MAVLink tests: ``leafnbv mavlink serve`` in a thread (the ``served`` fixture
 and the companion's lockstep runs)."""
 
+import fcntl
+import os
+import pickle
 import threading
 from contextlib import contextmanager
 
@@ -50,3 +53,25 @@ def served_vehicle(tmp_path, flavour: str, connect: str | None = None, speed: fl
         th.join(30)
     if "error" in box:
         raise box["error"]
+
+
+def computed_once(tmp_path_factory, name: str, compute):
+    """``compute(folder)`` once across the pytest-xdist workers of this run, its (picklable) result shared.
+
+    The workers of one run share the parent of their basetemps (as tests/conftest.py's mesh cache does); the
+    first worker to take the lock computes into ``<shared>/<name>/`` and pickles the result there, the others
+    wait for the lock and read it.  Without xdist the basetemp itself is the shared folder.  Results must not
+    be written into by their readers: ``folder`` is read by every worker."""
+    base = tmp_path_factory.getbasetemp()
+    root = base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
+    folder, done = root / name, root / name / "result.pickle"
+    with open(root / f"{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+        if done.exists():
+            return pickle.loads(done.read_bytes())
+        folder.mkdir(exist_ok=True)
+        result = compute(folder)
+        part = folder / "result.pickle.part"
+        part.write_bytes(pickle.dumps(result))
+        part.replace(done)
+        return result

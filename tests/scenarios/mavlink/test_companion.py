@@ -16,7 +16,7 @@ import pytest
 from leafnbv.flight.mavlink import telemetry as tm
 from leafnbv.flight.mavlink.modes import Behaviour
 from leafnbv.scenarios.mavlink.dry_run import free_udp_port
-from serving import served_vehicle
+from serving import computed_once, served_vehicle
 from waiting import wait_until
 
 pytestmark = [pytest.mark.interop, pytest.mark.slow]  # a served vehicle over sockets, whole missions
@@ -27,18 +27,22 @@ REDUCED = ["views.n_rows=3", 'planner.budget="B1"', "camera.width=160", "camera.
            "output.figure=false", "output.meshes=false", 'state.estimate="truth"']
 
 
-@pytest.fixture(scope="module")
-def run_reference(tmp_path_factory):
-    """``leafnbv run`` of the reduced demo: its summary and steps."""
+def _run_reference(out: Path):
     import csv
 
     from leafnbv.scenarios.config.mission import load_scenario
     from leafnbv.scenarios.mission.run import run_one
 
-    out = tmp_path_factory.mktemp("run")
     _, s = load_scenario("demo", REDUCED)
     summary = run_one(s, out, rrd=False, progress=False)
     return summary, list(csv.DictReader(open(out / "steps.csv")))
+
+
+@pytest.fixture(scope="module")
+def run_reference(tmp_path_factory):
+    """``leafnbv run`` of the reduced demo: its summary and steps; run once for all the workers of a run (the
+    same scenario and overrides give the same numbers, so a second worker's run would repeat the first's)."""
+    return computed_once(tmp_path_factory, "companion-run-reference", _run_reference)
 
 
 @contextmanager
@@ -73,7 +77,8 @@ def _fly_lossy(folder: Path, flavour: str, stall=None) -> dict:
     """The companion against a served ``flavour``: for PX4 the camera drops the third capture's
     CAMERA_IMAGE_CAPTURED, for ArduCopter the companion loses 10 % of what it sends.  ``stall`` (or None) is
     installed as ``CompanionMission.take_frame`` for the flight.  Returns the companion's summary, the
-    vehicle, its camera component, and the camera pose of every capture."""
+    camera pose of every capture, and what the vehicle and its camera component held once the flight was
+    over (plain values, so that a flight can be shared between workers: :func:`serving.computed_once`)."""
     from leafnbv.flight.mavlink.faults import Faults
     from leafnbv.scenarios.mavlink.companion import CompanionMission
 
@@ -91,14 +96,16 @@ def _fly_lossy(folder: Path, flavour: str, stall=None) -> dict:
             poses = _capture_poses(cam)
     finally:
         CompanionMission.take_frame = take_frame
-    return {"summary": s, "vehicle": v, "camera": cam, "poses": poses, "folder": folder}
+    return {"summary": s, "poses": poses, "folder": folder, "landed": v.landed, "armed": v.armed,
+            "crashed": v.crashed, "captured": set(cam.captures), "drop": set(cam.drop)}
 
 
 @pytest.fixture(scope="module")
 def lossy_ardupilot(tmp_path_factory):
     """One companion mission against ArduCopter over a link losing 10 %: the equivalence test's ArduCopter
-    case and the stall regression's undisturbed run are the same flight, flown once."""
-    return _fly_lossy(tmp_path_factory.mktemp("lossy-ardupilot"), "ardupilot")
+    case and the stall regression's undisturbed run are the same flight, flown once (for all the workers of a
+    run: the flight is the same however loaded the machine is, as the stall regression shows)."""
+    return computed_once(tmp_path_factory, "companion-lossy-ardupilot", lambda folder: _fly_lossy(folder, "ardupilot"))
 
 
 @pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
@@ -109,23 +116,23 @@ def test_the_companion_flies_the_same_views_as_leafnbv_run(tmp_path, run_referen
     interpolated over the gaps.  Neither changes the mission."""
     ref, ref_rows = run_reference
     run = request.getfixturevalue("lossy_ardupilot") if flavour == "ardupilot" else _fly_lossy(tmp_path, flavour)
-    s, v, cam, folder = run["summary"], run["vehicle"], run["camera"], run["folder"]
+    s, folder = run["summary"], run["folder"]
     assert s["status"] == "COMPLETED" and s["flavour"] == flavour, s["detail"]
     assert s["views"] == list(ref["views"]) and len(s["views"]) >= 5
     assert abs(s["f1"] - ref["f1"]) <= 0.01
     rows = _steps(folder / "companion")
     assert _tour_flown(rows) == pytest.approx(_tour_flown(ref_rows), rel=0.02)
-    assert s["captures"] == len(cam.captures) == len(s["views"])
+    assert s["captures"] == len(run["captured"]) == len(s["views"])
     assert s["pose_sources"] == ["frame file"] * len(s["views"])  # the geotag agreed with the full-precision pose
     if flavour == "px4":
-        assert cam.drop == set() and 3 in cam.captures  # the third message was dropped once, then asked for
+        assert run["drop"] == set() and 3 in run["captured"]  # the third message was dropped once, then asked for
     else:
         assert s["faults"]["companion"]["dropped"] > 0.05 * s["faults"]["companion"]["sent"]
     assert len(s["planning_seconds_per_step"]) == len(s["views"])  # every choice, the last (None) included
     assert (folder / "companion" / "companion.tlog").stat().st_size > 0
     summary = json.loads((folder / "companion" / "summary.json").read_text())
     assert summary["status"] == "COMPLETED" and not summary.get("partial")
-    assert v.landed and not v.armed and not v.crashed  # landed on the pad by the flavour's LAND mode
+    assert run["landed"] and not run["armed"] and not run["crashed"]  # landed on the pad by the flavour's LAND mode
 
 
 def test_a_stall_of_the_companion_changes_nothing_the_lossy_link_lets_through(tmp_path, lossy_ardupilot):
