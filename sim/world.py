@@ -24,7 +24,8 @@ from pathlib import Path
 import numpy as np
 
 from leafnbv.sim.plant.mesh_cache import default_cache_dir, mesh_leaves
-from leafnbv.sim.plant.meshing import LeafMesh, MeshParams, blob_mesh, cube_blob_mesh, sampled_surface_mesh
+from leafnbv.sim.plant.blob_meshes import blob_mesh, cube_blob_mesh
+from leafnbv.sim.plant.meshing import LeafMesh, MeshParams, sampled_surface_mesh
 from leafnbv.sim.plant.obj import write_obj
 from leafnbv.sim.plant.cloud import BACKGROUND, LEAF_CLASSES, PLANT_CLASSES, SCENE_CLASSES, PlantCloud
 

@@ -4,7 +4,7 @@ or a collision sees changes."""
 import numpy as np
 import pytest
 
-from leafnbv.sim.plant.meshing import closed_cells, cube_blob_mesh
+from leafnbv.sim.plant.blob_meshes import closed_cells, cube_blob_mesh
 
 
 def _all_cubes(points, voxel, scale=1.25):
