@@ -298,7 +298,9 @@ def test_a_mission_that_sees_no_leaf_says_so_and_exits_2(tmp_path, capsys, blind
         + "0 0 0 100 100 100 2 3\n0 0 50 100 100 100 2 3\n")
     blind = [b.replace("FAR_LEAF", json.dumps(str(far))) for b in blind]
     out = tmp_path / "out"
-    ov = [x for o in REDUCED["mission"] + ["output.figure=false"] + blind for x in ("--set", o)]
+    # one view (s1 alone, which sees no leaf in each of the three cases as every view does): what is checked is
+    # the summary's verdict, null scores and exit code when nothing was seen, which do not depend on the tour's length
+    ov = [x for o in REDUCED["mission"] + ["output.figure=false"] + blind + ONE_VIEW for x in ("--set", o)]
     assert main(["run", str(DEMO), "--out", str(out), "--no-rrd", *ov]) == 2
     err = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("error")]
     assert len(err) == 1 and err[0].startswith("error: no view saw a leaf"), err
