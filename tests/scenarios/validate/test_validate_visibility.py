@@ -26,7 +26,9 @@ def test_agreement_by_hand():
 def test_reduced_validation_writes_tables_and_a_readable_recording(tmp_path):
     cloud = generate_plant("B", 1, 0).cloud.voxel_downsample(0.003)
     rrd = tmp_path / "v.rrd"
-    s = validate_plant(cloud, tmp_path / "out", intrinsics=Intrinsics.d405().scaled(0.5), radii=(5.0, 50.0),
+    # a quarter-size D405 (212 x 120, the same field of view): the tables, the recording and their agreement with
+    # each other are the case, not the depth image's resolution (rendering was a quarter of this test's CPU at 0.5)
+    s = validate_plant(cloud, tmp_path / "out", intrinsics=Intrinsics.d405().scaled(0.25), radii=(5.0, 50.0),
                        rrd=rrd, progress=False)
     assert s["views"] == 24
     for k in ("mean_iou", "mean_precision", "mean_recall", "mean_iou_frustum"):
