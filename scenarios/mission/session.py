@@ -108,11 +108,12 @@ def _vehicle_removed(world: SimWorld):
 
 
 def run_mission(s: MissionScenario, cloud: PlantCloud, on_step=None, progress: bool = True,
-                on_start=None, make_mission=None) -> MissionRecord:
+                on_start=None, make_mission=None, world: SimWorld | None = None) -> MissionRecord:
     """Fly one closed-loop mission on the full labelled ``cloud``; ``on_start(record)`` once the record exists
     (so a caller still has it if the mission is stopped), ``on_step(record)`` after every capture;
-    ``make_mission`` as :func:`mission_session` takes it."""
-    with mission_session(s, cloud, on_step, progress, on_start, make_mission) as session:
+    ``make_mission`` and ``world`` (a world already holding ``cloud``'s plant, left open, its vehicle taken
+    out again) as :func:`mission_session` takes them."""
+    with mission_session(s, cloud, on_step, progress, on_start, make_mission, world=world) as session:
         if session.mission is not None:
             fly_tour(session.mission, session.choose)
     return session.rec

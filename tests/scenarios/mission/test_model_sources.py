@@ -31,12 +31,21 @@ def last_week(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def three_missions(last_week):
-    """The bundled plant planned on the truth, on last week's scan, and on last week's scan plus observations."""
-    out = {}
-    for model in ("truth", "prior", "observed"):
-        prior = [f'planner.prior_file="{last_week}"', 'planner.prior_registration="none"']
-        _, s = load_scenario("demo", REDUCED + [f'planner.model="{model}"'] + prior)
-        out[model] = run_mission(s, load_cloud(s.plant), progress=False)
+    """The bundled plant planned on the truth, on last week's scan, and on last week's scan plus observations.
+
+    The three fly the same true plant: it is loaded and its world built once (a world is reused with its
+    vehicle taken out, as the flown environment does); what the planner is given is each mission's own."""
+    from leafnbv.sim.world import SimWorld
+
+    out, cloud = {}, None
+    with SimWorld() as world:
+        for model in ("truth", "prior", "observed"):
+            prior = [f'planner.prior_file="{last_week}"', 'planner.prior_registration="none"']
+            _, s = load_scenario("demo", REDUCED + [f'planner.model="{model}"'] + prior)
+            if cloud is None:
+                cloud = load_cloud(s.plant)
+                world.load_plant(cloud)
+            out[model] = run_mission(s, cloud, progress=False, world=world)
     return out
 
 
