@@ -19,7 +19,9 @@ REDUCED = {
                 "planner.oracle_time_limit=2.0", "run.workers=1"],
     # a young plant (stage 2, not 5): the grid engine's path to its tables is the case, not the plant's size
     "closed_loop_grid": ["plants.cultivars=[\"A\"]", "plants.stages=[2]", "planner.budgets=[\"B1\"]",
-                         "planner.methods=[\"rh-cig\"]", "views.n_rows=3", "camera.width=160", "camera.height=90",
+                         # one view (s1): the grid engine's path to its tables is the case, not the tour's length
+                         "planner.methods=[\"rh-cig\"]", "views.n_columns=1", "views.n_rows=1", "camera.width=160",
+                         "camera.height=90",
                          "plants.voxel=0.003", "run.workers=1",
                          "output.figure=false"],  # the grid's tables are what is checked, not each mission's figure
 }

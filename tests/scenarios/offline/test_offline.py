@@ -124,7 +124,9 @@ def test_a_prior_s_cylinder_keeps_above_the_ground_as_the_truth_s_does():
     from leafnbv.scenarios.config.plants import load_cloud, plant_specs
     from leafnbv.scenarios.offline.runner import prepare_plant
 
-    s = load_offline(PAPER, ['plants.cultivars=["B"]', "plants.stages=[3]", "plants.voxel=0.004",
+    # an 8 mm model: the cylinders' rows against the field's ground are the case, at any model density (the
+    # ground and both cylinders come from the same cloud); HPR on the 4 mm model was half of this test's CPU
+    s = load_offline(PAPER, ['plants.cultivars=["B"]', "plants.stages=[3]", "plants.voxel=0.008",
                              'plants.setting="field"', 'planner.model="prior"', 'planner.methods=["cig"]'])
     (spec,) = plant_specs(s.plants)
     pp = prepare_plant(spec, s)
