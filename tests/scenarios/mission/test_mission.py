@@ -15,7 +15,8 @@ PRESETS = sorted(SCENARIOS_DIR.glob("*.toml"))
 DEMO = SCENARIOS_DIR / "demo.toml"
 REDUCED = {
     "mission": ["views.n_rows=3", "camera.width=160", "camera.height=90", "planner.budget=\"B1\"", "output.meshes=false"],
-    "offline": ["plants.cultivars=[\"B\"]", "plants.stages=[1]", "plants.voxel=0.004", "planner.budgets=[\"B1\"]",
+    # an 8 mm model: four runs in the store and the plant's row in the table are the case, at any model density
+    "offline": ["plants.cultivars=[\"B\"]", "plants.stages=[1]", "plants.voxel=0.008", "planner.budgets=[\"B1\"]",
                 "planner.oracle_time_limit=2.0", "run.workers=1"],
     # a young plant (stage 2, not 5): the grid engine's path to its tables is the case, not the plant's size
     "closed_loop_grid": ["plants.cultivars=[\"A\"]", "plants.stages=[2]", "planner.budgets=[\"B1\"]",
