@@ -11,7 +11,7 @@ from leafnbv.scenarios.sweep.driver import finished_records, paper_row, run_grid
 from leafnbv.scenarios.sweep.spec import load_sweep
 from leafnbv.scenarios.sweep.store import ResultStore, result_file
 
-SMALL = ['plants.cultivars=["B"]', "plants.stages=[1]", "plants.voxel=0.004", 'planner.budgets=["B1", "B2"]',
+SMALL = ['plants.cultivars=["B"]', "plants.stages=[1]", "plants.voxel=0.008", 'planner.budgets=["B1", "B2"]',
          "planner.oracle_time_limit=5.0", "run.workers=1"]
 PAPER = SCENARIOS_DIR / "paper_offline.toml"
 
