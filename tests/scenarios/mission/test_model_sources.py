@@ -131,8 +131,8 @@ def test_a_prior_file_counts_by_its_content_in_the_run_id(tmp_path):
 def test_the_model_sources_preset_expands_and_an_offline_grid_plans_on_a_prior(tmp_path):
     sw = load_sweep(SCENARIOS_DIR / "sweeps" / "model_sources.toml")
     assert len(sw.runs) == 1134 and sw.duplicates == 234  # truth runs do not depend on prior_age
-    # a 6 mm model: the prior, its cylinder and G are what is checked, at any model density (4 mm cost ~3 CPU-s more)
-    small = ['plants.cultivars=["B"]', "plants.stages=[3]", "plants.voxel=0.006", 'planner.budgets=["B1"]',
+    # an 8 mm model: the prior, its cylinder and G are what is checked, at any model density (4 mm cost ~3 CPU-s more)
+    small = ['plants.cultivars=["B"]', "plants.stages=[3]", "plants.voxel=0.008", 'planner.budgets=["B1"]',
              'planner.methods=["cig"]', "run.workers=1"]
     rows = {}
     for model in ("truth", "prior", "observed"):
