@@ -15,11 +15,14 @@ PRESETS = sorted(SCENARIOS_DIR.glob("*.toml"))
 DEMO = SCENARIOS_DIR / "demo.toml"
 REDUCED = {
     "mission": ["views.n_rows=3", "camera.width=160", "camera.height=90", "planner.budget=\"B1\"", "output.meshes=false"],
-    "offline": ["plants.cultivars=[\"B\"]", "plants.stages=[1]", "plants.voxel=0.004", "planner.budgets=[\"B1\"]",
+    # an 8 mm model: four runs in the store and the plant's row in the table are the case, at any model density
+    "offline": ["plants.cultivars=[\"B\"]", "plants.stages=[1]", "plants.voxel=0.008", "planner.budgets=[\"B1\"]",
                 "planner.oracle_time_limit=2.0", "run.workers=1"],
     # a young plant (stage 2, not 5): the grid engine's path to its tables is the case, not the plant's size
     "closed_loop_grid": ["plants.cultivars=[\"A\"]", "plants.stages=[2]", "planner.budgets=[\"B1\"]",
-                         "planner.methods=[\"rh-cig\"]", "views.n_rows=3", "camera.width=160", "camera.height=90",
+                         # one view (s1): the grid engine's path to its tables is the case, not the tour's length
+                         "planner.methods=[\"rh-cig\"]", "views.n_columns=1", "views.n_rows=1", "camera.width=160",
+                         "camera.height=90",
                          "plants.voxel=0.003", "run.workers=1",
                          "output.figure=false"],  # the grid's tables are what is checked, not each mission's figure
 }
@@ -298,7 +301,9 @@ def test_a_mission_that_sees_no_leaf_says_so_and_exits_2(tmp_path, capsys, blind
         + "0 0 0 100 100 100 2 3\n0 0 50 100 100 100 2 3\n")
     blind = [b.replace("FAR_LEAF", json.dumps(str(far))) for b in blind]
     out = tmp_path / "out"
-    ov = [x for o in REDUCED["mission"] + ["output.figure=false"] + blind for x in ("--set", o)]
+    # one view (s1 alone, which sees no leaf in each of the three cases as every view does): what is checked is
+    # the summary's verdict, null scores and exit code when nothing was seen, which do not depend on the tour's length
+    ov = [x for o in REDUCED["mission"] + ["output.figure=false"] + blind + ONE_VIEW for x in ("--set", o)]
     assert main(["run", str(DEMO), "--out", str(out), "--no-rrd", *ov]) == 2
     err = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("error")]
     assert len(err) == 1 and err[0].startswith("error: no view saw a leaf"), err

@@ -31,12 +31,21 @@ def last_week(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def three_missions(last_week):
-    """The bundled plant planned on the truth, on last week's scan, and on last week's scan plus observations."""
-    out = {}
-    for model in ("truth", "prior", "observed"):
-        prior = [f'planner.prior_file="{last_week}"', 'planner.prior_registration="none"']
-        _, s = load_scenario("demo", REDUCED + [f'planner.model="{model}"'] + prior)
-        out[model] = run_mission(s, load_cloud(s.plant), progress=False)
+    """The bundled plant planned on the truth, on last week's scan, and on last week's scan plus observations.
+
+    The three fly the same true plant: it is loaded and its world built once (a world is reused with its
+    vehicle taken out, as the flown environment does); what the planner is given is each mission's own."""
+    from leafnbv.sim.world import SimWorld
+
+    out, cloud = {}, None
+    with SimWorld() as world:
+        for model in ("truth", "prior", "observed"):
+            prior = [f'planner.prior_file="{last_week}"', 'planner.prior_registration="none"']
+            _, s = load_scenario("demo", REDUCED + [f'planner.model="{model}"'] + prior)
+            if cloud is None:
+                cloud = load_cloud(s.plant)
+                world.load_plant(cloud)
+            out[model] = run_mission(s, cloud, progress=False, world=world)
     return out
 
 
@@ -122,8 +131,8 @@ def test_a_prior_file_counts_by_its_content_in_the_run_id(tmp_path):
 def test_the_model_sources_preset_expands_and_an_offline_grid_plans_on_a_prior(tmp_path):
     sw = load_sweep(SCENARIOS_DIR / "sweeps" / "model_sources.toml")
     assert len(sw.runs) == 1134 and sw.duplicates == 234  # truth runs do not depend on prior_age
-    # a 6 mm model: the prior, its cylinder and G are what is checked, at any model density (4 mm cost ~3 CPU-s more)
-    small = ['plants.cultivars=["B"]', "plants.stages=[3]", "plants.voxel=0.006", 'planner.budgets=["B1"]',
+    # an 8 mm model: the prior, its cylinder and G are what is checked, at any model density (4 mm cost ~3 CPU-s more)
+    small = ['plants.cultivars=["B"]', "plants.stages=[3]", "plants.voxel=0.008", 'planner.budgets=["B1"]',
              'planner.methods=["cig"]', "run.workers=1"]
     rows = {}
     for model in ("truth", "prior", "observed"):

@@ -11,7 +11,7 @@ from leafnbv.scenarios.sweep.driver import finished_records, paper_row, run_grid
 from leafnbv.scenarios.sweep.spec import load_sweep
 from leafnbv.scenarios.sweep.store import ResultStore, result_file
 
-SMALL = ['plants.cultivars=["B"]', "plants.stages=[1]", "plants.voxel=0.004", 'planner.budgets=["B1", "B2"]',
+SMALL = ['plants.cultivars=["B"]', "plants.stages=[1]", "plants.voxel=0.008", 'planner.budgets=["B1", "B2"]',
          "planner.oracle_time_limit=5.0", "run.workers=1"]
 PAPER = SCENARIOS_DIR / "paper_offline.toml"
 
@@ -124,7 +124,9 @@ def test_a_prior_s_cylinder_keeps_above_the_ground_as_the_truth_s_does():
     from leafnbv.scenarios.config.plants import load_cloud, plant_specs
     from leafnbv.scenarios.offline.runner import prepare_plant
 
-    s = load_offline(PAPER, ['plants.cultivars=["B"]', "plants.stages=[3]", "plants.voxel=0.004",
+    # an 8 mm model: the cylinders' rows against the field's ground are the case, at any model density (the
+    # ground and both cylinders come from the same cloud); HPR on the 4 mm model was half of this test's CPU
+    s = load_offline(PAPER, ['plants.cultivars=["B"]', "plants.stages=[3]", "plants.voxel=0.008",
                              'plants.setting="field"', 'planner.model="prior"', 'planner.methods=["cig"]'])
     (spec,) = plant_specs(s.plants)
     pp = prepare_plant(spec, s)
