@@ -72,3 +72,15 @@ def sorted_merge(sorted_keys: np.ndarray, new: np.ndarray) -> np.ndarray:
     if len(new) == 0:
         return sorted_keys
     return np.insert(sorted_keys, np.searchsorted(sorted_keys, new), new)
+
+
+def cell_codes(cells: np.ndarray) -> np.ndarray:
+    """One int64 per integer cell (..., 3), 21 bits an axis: cells within +-2^20 of the origin (+-1 km at 1 mm).
+    Codes order cells lexicographically, so equal cells have equal codes and a sort of codes sorts cells."""
+    c = np.asarray(cells, np.int64) + (1 << 20)
+    return (c[..., 0] << 42) | (c[..., 1] << 21) | c[..., 2]
+
+
+def point_cell_codes(points: np.ndarray, voxel: float) -> np.ndarray:
+    """(N,) :func:`cell_codes` of the ``voxel``-sized cells (metres) holding the (N, 3) ``points`` (metres)."""
+    return cell_codes(np.floor(np.asarray(points) / voxel).astype(np.int64))

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from leafnbv.cells import point_cell_codes
 from leafnbv.scenarios.evaluation.metrics import check_points, f1_sensitivity
 
 HEADLINE_TOLERANCE = 0.005
@@ -40,8 +41,7 @@ def thin_to_spacing(points: np.ndarray, spacing: float) -> np.ndarray:
     p = check_points(points, "points")
     if len(p) == 0:
         return np.zeros(0, np.int64)
-    c = np.floor(p / spacing).astype(np.int64) + (1 << 20)  # 21 bits per axis: +-1 km at 1 mm
-    _, inv = np.unique((c[:, 0] << 42) | (c[:, 1] << 21) | c[:, 2], return_inverse=True)
+    _, inv = np.unique(point_cell_codes(p, spacing), return_inverse=True)
     inv = inv.ravel()
     n = int(inv.max()) + 1
     count = np.bincount(inv, minlength=n)

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from leafnbv.cells import sorted_contains, sorted_merge
+from leafnbv.cells import point_cell_codes, sorted_contains, sorted_merge
 from leafnbv.scenarios.evaluation.metrics import F1Result, check_points
 
 
@@ -40,8 +40,7 @@ class GrowingReconstruction:
         self._labels: list[np.ndarray] = []
 
     def _keys(self, points: np.ndarray) -> np.ndarray:
-        c = np.floor(points / self.voxel).astype(np.int64) + (1 << 20)  # cells within +-1 km of the origin
-        return (c[:, 0] << 42) | (c[:, 1] << 21) | c[:, 2]
+        return point_cell_codes(points, self.voxel)
 
     def add(self, points: np.ndarray, labels: np.ndarray) -> int:
         """Merge (K, 3) metre world points with their (K,) int leaf labels; returns how many joined."""

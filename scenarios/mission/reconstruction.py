@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
+from leafnbv.cells import point_cell_codes
 from leafnbv.sim.camera import DepthFrame, NoiseModel
 from leafnbv.sim.state_estimate import EstimateModel, pose_error
 
@@ -370,8 +371,7 @@ class FlownReconstruction:
 
 def cell_keys(points: np.ndarray, voxel: float) -> np.ndarray:
     """(N,) int64 key of each point's ``voxel`` cell (21 bits per axis: cells within +-1 km at 1 mm)."""
-    c = np.floor(np.asarray(points) / voxel).astype(np.int64) + (1 << 20)
-    return (c[:, 0] << 42) | (c[:, 1] << 21) | c[:, 2]
+    return point_cell_codes(points, voxel)
 
 
 def merge_on_grid(points: np.ndarray, labels: np.ndarray, voxel: float) -> tuple[np.ndarray, np.ndarray]:

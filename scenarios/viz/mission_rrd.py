@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from leafnbv.cells import sorted_contains, sorted_merge
+from leafnbv.cells import point_cell_codes, sorted_contains, sorted_merge
 from leafnbv.scenarios.viz import rerun as rl
 from leafnbv.scenarios.viz.blueprints import eye_for, mission_blueprint
 
@@ -72,8 +72,7 @@ class _NewVoxels:
     def keep(self, pts: np.ndarray) -> np.ndarray:
         if len(pts) == 0:
             return np.zeros(0, bool)
-        v = np.floor(pts / self.voxel).astype(np.int64) + (1 << 20)
-        key = (v[:, 0] << 42) | (v[:, 1] << 21) | v[:, 2]
+        key = point_cell_codes(pts, self.voxel)
         _, first = np.unique(key, return_index=True)
         mask = np.zeros(len(pts), bool)
         mask[first] = True

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from leafnbv.cells import unique_cells
+from leafnbv.cells import cell_codes, sorted_contains, unique_cells
 
 
 def blob_mesh(points: np.ndarray, voxel: float = 0.003, radius: float = 0.0018) -> tuple[np.ndarray, np.ndarray]:
@@ -41,12 +41,6 @@ _NEIGHBOURS = np.array([[i, j, k] for i in (-1, 0, 1) for j in (-1, 0, 1) for k 
 _FACE_DIRECTIONS = np.array([[-1, 0, 0], [1, 0, 0], [0, -1, 0], [0, 1, 0], [0, 0, -1], [0, 0, 1]], np.int64)
 
 
-def _cell_codes(cells: np.ndarray) -> np.ndarray:
-    """One int64 per (M, 3) integer cell (cells within +-2^20 of the origin: +-4 km at 4 mm)."""
-    c = cells + (1 << 20)
-    return (c[..., 0] << 42) | (c[..., 1] << 21) | c[..., 2]
-
-
 def closed_cells(points: np.ndarray, voxel: float) -> np.ndarray:
     """(M, 3) int64 grid cells (side ``voxel`` m) occupied by ``points`` (N, 3) m, closed morphologically.
 
@@ -56,10 +50,8 @@ def closed_cells(points: np.ndarray, voxel: float) -> np.ndarray:
     """
     cells = unique_cells(np.floor(np.asarray(points, np.float64) / voxel).astype(np.int64))
     grown = unique_cells((cells[:, None, :] + _NEIGHBOURS[None]).reshape(-1, 3))
-    codes = np.sort(_cell_codes(grown))
-    near = _cell_codes(grown[:, None, :] + _NEIGHBOURS[None])
-    pos = np.minimum(np.searchsorted(codes, near), len(codes) - 1)
-    return grown[(codes[pos] == near).all(1)]
+    codes = np.sort(cell_codes(grown))
+    return grown[sorted_contains(codes, cell_codes(grown[:, None, :] + _NEIGHBOURS[None])).all(1)]
 
 
 def cube_blob_mesh(points: np.ndarray, voxel: float = 0.004, scale: float = 1.25) -> tuple[np.ndarray, np.ndarray]:
@@ -87,10 +79,8 @@ def cube_blob_mesh(points: np.ndarray, voxel: float = 0.004, scale: float = 1.25
     # the two triangles of each face, faces in the order of _FACE_DIRECTIONS (-x, +x, -y, +y, -z, +z)
     faces = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
                       [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]], np.int64)
-    codes = np.sort(_cell_codes(cells))
-    near = _cell_codes(cells[:, None, :] + _FACE_DIRECTIONS[None])  # (M, 6)
-    pos = np.minimum(np.searchsorted(codes, near), len(codes) - 1)
-    open_face = codes[pos] != near  # (M, 6): no occupied cell beyond this face
+    codes = np.sort(cell_codes(cells))
+    open_face = ~sorted_contains(codes, cell_codes(cells[:, None, :] + _FACE_DIRECTIONS[None]))  # (M, 6): nothing beyond
     cube, tri = np.nonzero(np.repeat(open_face, 2, axis=1))  # (T,) each kept triangle's cube and slot
     tris = faces[tri] + 8 * cube[:, None]
     used, tris = np.unique(tris, return_inverse=True)

@@ -11,6 +11,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from leafnbv.cells import unique_cells
 from leafnbv.sim.plant.cloud import LEAF, LEAF_CLASSES, OTHER, PLANT_CLASSES, PlantCloud
 
 AREA_CELL = 0.002
@@ -99,8 +100,7 @@ def overlap_fraction(points: np.ndarray, leaf_index: np.ndarray, cell: float = O
     if len(points) == 0:
         return 0.0
     ij = np.floor(points[:, :2] / cell).astype(np.int64)
-    _, cell_id = np.unique(_cell_keys(ij)[0], return_inverse=True)  # the cells in the order rows would sort
-    cell_id = cell_id.ravel()
+    _, cell_id = unique_cells(ij, return_inverse=True)
     n_cells, n_leaves = cell_id.max() + 1, leaf_index.max() + 1
     top = np.full((n_cells, n_leaves), -np.inf)
     np.maximum.at(top, (cell_id, leaf_index), points[:, 2])
