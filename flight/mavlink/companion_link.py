@@ -31,7 +31,7 @@ from scipy.spatial.transform import Rotation
 from leafnbv.flight.fly import FlightLog, FlyParams
 from leafnbv.flight.mavlink.frames import Home, enu_to_ned
 from leafnbv.flight.mavlink import companion_camera
-from leafnbv.flight.mavlink.companion_stop import CompanionStopped
+from leafnbv.flight.mavlink.companion_stop import CompanionStopped, authority_lost
 from leafnbv.flight.mavlink.companion_telemetry import (Telemetry, chain_reference, is_settled, record, sample_times,
                                                         telemetry_log)
 from leafnbv.flight.mavlink.modes import Behaviour, Flavour, flavour_of
@@ -176,32 +176,9 @@ class CompanionLink:
             return self.tel.positions[-1][0] if self.tel.positions else 0.0
 
     def problem(self) -> CompanionStopped | None:
-        """What ends the companion's authority now, if anything."""
-        tel = self.tel
-        if time.monotonic() - tel.heartbeat_wall > self.p.link_timeout:
-            return CompanionStopped("link lost", f"no HEARTBEAT from the autopilot for {self.p.link_timeout:.0f} s: "
-                                    "the link is lost; the companion stopped commanding")
-        crash = [t for s, t in tel.statustexts if s <= 2 and "crash" in t]
-        if crash:
-            return CompanionStopped("crashed", f"the autopilot reports {crash[-1]!r}")
-        if self.expected_mode is not None and tel.custom_mode != self.expected_mode:
-            mode = self.flavour.by_custom(tel.custom_mode) if self.flavour else None
-            name = mode.name if mode else str(tel.custom_mode)
-            low = 0 <= tel.battery_remaining <= self.p.low_battery
-            battery = [t for _, t in tel.statustexts if "batt" in t.lower()]
-            if mode is not None and mode.behaviour in (Behaviour.RTL, Behaviour.LAND) and (low or battery):
-                why = f"battery {tel.battery_remaining} %" if low else battery[-1]
-                return CompanionStopped("failsafe", f"low-battery failsafe: the autopilot switched to {name} ({why}); "
-                                        "the companion stopped commanding")
-            if mode is not None and self.flavour.name == "px4" and mode.name == "POSCTL" and any(
-                    "offboard" in t.lower() for _, t in tel.statustexts):
-                return CompanionStopped("failsafe", f"the autopilot left OFFBOARD for {name}: "
-                                        f"{[t for _, t in tel.statustexts if 'offboard' in t.lower()][-1]}")
-            return CompanionStopped("taken over", f"the mode changed to {name} without the companion asking "
-                                    "(a pilot or ground station took over); the companion stopped commanding")
-        if self.expected_mode is not None and not tel.armed and tel.heartbeat_wall > -np.inf:
-            return CompanionStopped("taken over", "the vehicle was disarmed without the companion asking")
-        return None
+        """What ends the companion's authority now, if anything (:func:`~.companion_stop.authority_lost`)."""
+        return authority_lost(self.tel, self.expected_mode, self.flavour, self.p.link_timeout, self.p.low_battery,
+                              time.monotonic())
 
     def wait_for(self, cond, timeout: float, what: str, check: bool = True):
         """Wait (wall seconds) until ``cond()`` is truthy; raise :class:`CompanionStopped` on a problem first."""
