@@ -77,6 +77,8 @@ class VehicleParams:
     """A limit of our own; a real autopilot's depends on its storage."""
     poll_every: int = 4
     """Physics steps between reads of the link while flying."""
+    transfer: TransferTimeouts = TransferTimeouts()
+    """The mission protocol's timeouts and retries on the vehicle's side (default: the protocol document's)."""
 
 
 class SimVehicle:
@@ -105,7 +107,7 @@ class SimVehicle:
         self.mode: Mode = self.flavour.mode(self.flavour.boot_mode)
         self.server = MissionServer(conn.mav, self._check_item, self.statustext, self._on_mission,
                                     fence_items=lambda: [fence.as_fence_item(home)] if fence else [],
-                                    timeouts=TransferTimeouts(), max_items=params.max_items, can_clear=self._can_clear)
+                                    timeouts=params.transfer, max_items=params.max_items, can_clear=self._can_clear)
         self.streams = tm.Streams(params.heartbeat_hz, params.status_hz, params.position_hz, params.attitude_hz)
         self.t = 0.0
         self._anchor = (time.monotonic(), 0.0)

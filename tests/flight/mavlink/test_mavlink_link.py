@@ -17,7 +17,8 @@ from leafnbv.flight.mavlink.link import (GroundLink, LinkParams, MavlinkTimeout,
                                  open_connection)  # noqa: E402
 from leafnbv.flight.mavlink.mission import (CMD_IMAGE_START_CAPTURE, CMD_NAV_LAND, CMD_NAV_TAKEOFF, CMD_NAV_WAYPOINT,  # noqa: E402
                                     MissionFileError, build_mission, read_wpl, write_wpl)
-from leafnbv.flight.mavlink.vehicle import SimVehicle  # noqa: E402
+from leafnbv.flight.mavlink.mission_server import TransferTimeouts  # noqa: E402
+from leafnbv.flight.mavlink.vehicle import SimVehicle, VehicleParams  # noqa: E402
 from leafnbv.flight.trajectory import Limits, Waypoint  # noqa: E402
 from leafnbv.scenarios.mavlink.dry_run import free_udp_port  # noqa: E402
 from waiting import wait_until  # noqa: E402
@@ -72,7 +73,8 @@ def test_wpl_round_trip_is_exact(tmp_path, frame):
 class Link:
     """A ground connection and a protocol-only simulated vehicle on UDP loopback."""
 
-    def __init__(self, faults=Faults(), seed=0, tlog=None, world=None, body=None, limits=Limits()):
+    def __init__(self, faults=Faults(), seed=0, tlog=None, world=None, body=None, limits=Limits(),
+                 params=LinkParams(timeout=0.2, retries=12), vehicle_params=VehicleParams()):
         port = free_udp_port()
         self.gcs = open_connection(f"udpin:127.0.0.1:{port}", 255, 190)
         self.vconn = open_connection(f"udpout:127.0.0.1:{port}", 1, 1)
@@ -83,10 +85,10 @@ class Link:
         if faults.any:
             self.gcs_faults = add_faults(self.gcs, faults, np.random.default_rng([seed, 1]))
             add_faults(self.vconn, faults, np.random.default_rng([seed, 2]))
-        self.vehicle = SimVehicle(self.vconn, world, body, Home(), limits)
+        self.vehicle = SimVehicle(self.vconn, world, body, Home(), limits, params=vehicle_params)
         self.thread = threading.Thread(target=self.vehicle.serve, kwargs={"wall_timeout": 60}, daemon=True)
         self.thread.start()
-        self.link = GroundLink(self.gcs, 1, 1, LinkParams(timeout=0.2, retries=12))
+        self.link = GroundLink(self.gcs, 1, 1, params)
         self.link.wait_heartbeat(10)
 
     def close(self):
@@ -132,7 +134,11 @@ def test_noise_datagram_does_not_swallow_the_packets_after_it():
 def test_upload_download_survive_faults(faults):
     items = sixty_items()
     assert len(items) == 60
-    lk = Link(faults)
+    # every lost packet costs one item timeout, the ground's or the vehicle's (at 20 % loss, about 34 for the 60
+    # items each way); on loopback an answer takes well under a millisecond, so 20 ms (not the protocol's 250 ms
+    # for a radio), with retries enough for a 2 s stall of a loaded machine (a late answer is one more duplicate)
+    lk = Link(faults, params=LinkParams(timeout=0.2, retries=100, item_timeout=0.02),
+              vehicle_params=VehicleParams(transfer=TransferTimeouts(item=0.02, retries=100)))
     try:
         lk.link.clear()
         lk.link.upload(items)
@@ -149,7 +155,7 @@ def test_upload_download_survive_faults(faults):
 
 
 def test_vehicle_that_stops_answering_mid_upload():
-    lk = Link()
+    lk = Link(params=LinkParams(timeout=0.2, retries=12, item_timeout=0.05))  # gives up after 0.6 s, not 3
     try:
         first = mission(2)
         lk.link.upload(first)
