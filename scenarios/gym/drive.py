@@ -5,6 +5,10 @@
 ``choose`` asks the policy on the environment's problem and state, ``go``
 is ``env.step`` (which charges and observes), ``budget_left`` the
 environment's.  :func:`sequence_tour` steps a fixed tour (the oracle's).
+
+A tour that stops while views are still affordable (a fixed sequence run out, a policy that picks nothing)
+leaves the episode open; both then end it where it is, so the result always carries the tour's ``f1``,
+``precision`` and ``recall`` (a flown episode flies home and lands first).
 """
 
 from __future__ import annotations
@@ -24,14 +28,21 @@ def _parts(env, choose, last: dict) -> TourParts:
     return TourParts(choose, go, lambda v: True, u.budget_left)  # reset observed s1; step observes the rest
 
 
+def _result(env, tour, last: dict, start: dict) -> dict:
+    """The tour's result: the last step's info (with the episode's final scores if no step ended it), the
+    sequence, ``return`` and the coverage at s1."""
+    if "f1" not in last:  # stopped with views still affordable: no step ended the episode
+        last.update(env.unwrapped.episode.final_info())
+    return {**last, "sequence": tour.sequence, "return": last.get("ret", 0.0), "coverage_start": start["coverage"]}
+
+
 def policy_tour(env, policy: Policy, seed=None, options=None) -> dict:
     """Reset ``env`` and run ``policy`` through it to the end; the last step's info plus ``return``."""
     _, info = env.reset(seed=seed, options=options)
     u = env.unwrapped
     last = dict(info)
     choose = choose_with(policy, lambda: u.problem, lambda: u.state)
-    tour = run_tour(u.here, _parts(env, choose, last))
-    return {**last, "sequence": tour.sequence, "return": last.get("ret", 0.0), "coverage_start": info["coverage"]}
+    return _result(env, run_tour(u.here, _parts(env, choose, last)), last, info)
 
 
 def sequence_tour(env, sequence, seed=None, options=None) -> dict:
@@ -43,4 +54,4 @@ def sequence_tour(env, sequence, seed=None, options=None) -> dict:
     rest = iter(int(v) for v in sequence[1:])
     last = dict(info)
     tour = run_tour(u.here, _parts(env, lambda here, visited, left: next(rest, None), last))
-    return {**last, "sequence": tour.sequence, "return": last.get("ret", 0.0), "coverage_start": info["coverage"]}
+    return _result(env, tour, last, info)

@@ -75,6 +75,19 @@ def test_oracle_through_the_env_gives_leafnbv_offline_tour_and_f1(scenario, env)
     assert got["f1"] >= max(heuristics) - 1e-12
 
 
+def test_a_sequence_that_stops_with_views_affordable_reports_the_f1_of_what_it_saw(scenario, env):
+    """Regression: a fixed tour that ran out while views were still affordable returned no ``f1`` (a KeyError
+    for the caller); it now ends the episode there and scores what the tour observed."""
+    spec = plant_specs(scenario.plants)[0]
+    row = run_method(spec, scenario, prepare_plant(spec, scenario), "B1", "oracle")
+    short = row["sequence"][:2]
+    got = sequence_tour(env, short, options={"plant": 0})
+    assert list(got["sequence"]) == short and got["action_mask"].any()  # views were left to fly to
+    ep = env.unwrapped.episode
+    assert got["f1"] == ep.final_info()["f1"] == ep._f1() and got["recall"] == ep.final_info()["recall"]
+    assert 0 < got["f1"] < row["f1"]  # two views see something, and less than the whole tour
+
+
 def test_incremental_features_are_the_gains_the_heuristics_compute(env):
     env.reset(seed=0, options={"plant": 1})
     u = env.unwrapped
