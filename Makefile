@@ -15,8 +15,8 @@ demo: $(STAMP)
 
 # The suite on every core and one more (pytest-xdist; JOBS=0 runs it in this one process), the 25 slowest tests listed at the end.
 # One worker more than the machine has cores: many tests wait on sockets, subprocesses and a vehicle's clock
-# (654 tests: 3 min 8-12 s with 3 workers on 2 quiet cores, about 330 CPU-s.  An hour earlier, on a tree that
-# took 3 min 32 s with 3 workers, 2 workers took 4 min 38 s and 4 workers 3 min 50 s.)
+# (655 tests: 3 min 1-3 s with 3 workers on 2 quiet cores, about 320 CPU-s; 4 workers measured the same within
+# the host's noise, 3 min 4-14 s.  On a tree that took 3 min 32 s with 3 workers, 2 workers took 4 min 38 s.)
 JOBS ?= $(shell echo $$(( $$(nproc 2>/dev/null || echo 1) + 1 )))
 # Bytecode is written even where the environment says not to (PYTHONDONTWRITEBYTECODE): the three workers and
 # the tests' ~45 subprocesses otherwise compile leafnbv and re-rewrite every test module's asserts each time
