@@ -131,9 +131,13 @@ class SimWorld:
             col = pb.createCollisionShape(pb.GEOM_MESH, fileName=str(obj_path), flags=pb.GEOM_FORCE_CONCAVE_TRIMESH,
                                           physicsClientId=c)
         else:
+            # tuples, not lists: pybullet 3.2.7 keeps a reference to every vertex it is handed (never released,
+            # 1,000 vertices leave 1,000 objects behind).  A tuple of floats is no work for the garbage collector,
+            # a list is: with lists, a test worker ended holding ~860,000 of them, each scanned by every full
+            # collection.  The memory itself still leaks (about 140 bytes a vertex); see test_world_surfaces.
             v, f = collision
-            col = pb.createCollisionShape(pb.GEOM_MESH, vertices=np.asarray(v, float).reshape(-1, 3).tolist(),
-                                          indices=np.asarray(f, np.int64).ravel().tolist(),
+            verts = tuple(map(tuple, np.asarray(v, float).reshape(-1, 3).tolist()))
+            col = pb.createCollisionShape(pb.GEOM_MESH, vertices=verts, indices=tuple(np.asarray(f, np.int64).ravel().tolist()),
                                           flags=pb.GEOM_FORCE_CONCAVE_TRIMESH, physicsClientId=c)
         if vis < 0 or col < 0:
             raise RuntimeError(f"pybullet could not load mesh {obj_path}")

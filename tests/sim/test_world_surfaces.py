@@ -52,3 +52,21 @@ def test_the_world_uses_them_and_a_scan_from_a_file_is_meshed_on_its_points(plan
         k = Intrinsics.d405()
         assert a.plant.digest != b.plant.digest
         assert WorldRenderer(a, k, "p").key != WorldRenderer(b, k, "p").key
+
+
+def test_loading_a_world_leaves_the_garbage_collector_nothing_per_vertex(plant, tmp_path):
+    """Regression: pybullet keeps a reference to every collision vertex it is handed; handed lists, each world
+    left one tracked list per vertex behind (a test worker ended holding ~860,000, scanned by every full
+    collection).  Handed tuples of floats, the collector untracks them."""
+    import gc
+
+    with SimWorld() as w:
+        w.load_plant(plant, cache_dir=tmp_path)  # the mesh cache warm: the second load meshes nothing
+    gc.collect()
+    before = len(gc.get_objects())
+    with SimWorld() as w:
+        w.load_plant(plant, cache_dir=tmp_path)
+        n_vertices = sum(len(m.vertices) for m in w.plant.leaf_meshes)
+    gc.collect()
+    grown = len(gc.get_objects()) - before
+    assert n_vertices > 2000 and grown < 0.1 * n_vertices, (grown, n_vertices)
