@@ -7,8 +7,9 @@ is ``env.step`` (which charges and observes), ``budget_left`` the
 environment's.  :func:`sequence_tour` steps a fixed tour (the oracle's).
 
 A tour that stops while views are still affordable (a fixed sequence run out, a policy that picks nothing)
-leaves the episode open; both then end it where it is, so the result always carries the tour's ``f1``,
-``precision`` and ``recall`` (a flown episode flies home and lands first).
+ends no step, so no step reports the scores; both drivers then score the episode where the tour stopped
+(``final_info``: a flown episode flies home and lands first), and the result always carries the tour's
+``f1``, ``precision`` and ``recall``.
 """
 
 from __future__ import annotations
@@ -37,7 +38,8 @@ def _result(env, tour, last: dict, start: dict) -> dict:
 
 
 def policy_tour(env, policy: Policy, seed=None, options=None) -> dict:
-    """Reset ``env`` and run ``policy`` through it to the end; the last step's info plus ``return``."""
+    """Reset ``env`` and run ``policy`` through it to the end; the last step's info (with the tour's scores)
+    plus ``return``."""
     _, info = env.reset(seed=seed, options=options)
     u = env.unwrapped
     last = dict(info)
@@ -46,7 +48,8 @@ def policy_tour(env, policy: Policy, seed=None, options=None) -> dict:
 
 
 def sequence_tour(env, sequence, seed=None, options=None) -> dict:
-    """Reset ``env`` and step the tour ``sequence`` (s1 first) through it; the last step's info plus ``return``."""
+    """Reset ``env`` and step the tour ``sequence`` (s1 first) through it; the last step's info (with the tour's
+    scores) plus ``return``."""
     _, info = env.reset(seed=seed, options=options)
     u = env.unwrapped
     if int(sequence[0]) != u.here:

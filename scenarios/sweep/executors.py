@@ -104,11 +104,11 @@ class ProcessPool:
         if pool is None:
             return
         if not wait_for_runs:  # Ctrl-C or a lost worker: do not wait for the runs still going
-            # SIGKILL, not SIGTERM: a worker forked a moment ago still has the driver's Python SIGTERM handler,
-            # which never runs while that worker is stuck in native code, and the driver's exit joins its
-            # workers.  Seen once in the suite, cause not reproduced (0 in 25 tries under load): a Ctrl-C'd
-            # two-worker sweep printed "interrupted" and did not exit within 60 s.  Abandoned runs lose nothing
-            # either way: results are written atomically, and a resume redoes them.
+            # SIGKILL, not SIGTERM: seen once in the suite, a Ctrl-C'd two-worker sweep printed "interrupted" and
+            # did not exit within 60 s (not reproduced: 0 in 25 tries under load).  The driver's exit joins its
+            # workers; a likely cause is a worker forked a moment before, still with the driver's Python SIGTERM
+            # handler, stuck in native code where that handler never runs.  SIGKILL cannot be held off, and
+            # abandoned runs lose nothing: results are written atomically, and a resume redoes them.
             for proc in list((getattr(pool, "_processes", None) or {}).values()):
                 proc.kill()
         pool.shutdown(wait=wait_for_runs, cancel_futures=True)

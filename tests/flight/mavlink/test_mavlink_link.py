@@ -150,12 +150,13 @@ def test_upload_download_survive_faults(faults):
     if faults.duplicate:
         # regression: the vehicle answered every repeated item with another request, the ground answered that
         # with the item again, and each duplicate started an echo: 17,371 packets from the ground for the
-        # ~125 an upload and a download of 60 items take (161 now)
+        # ~125 an upload and a download of 60 items take (about 160 now at the protocol's timeouts, about 190 at
+        # the 20 ms ones here: a late answer is one more duplicate)
         assert lk.gcs_faults["sent"] < 3 * 125, lk.gcs_faults
 
 
 def test_vehicle_that_stops_answering_mid_upload():
-    lk = Link(params=LinkParams(timeout=0.2, retries=12, item_timeout=0.05))  # gives up after 0.6 s, not 3
+    lk = Link(params=LinkParams(timeout=0.2, retries=12, item_timeout=0.05))  # gives up after 0.65 s, not 3.25
     try:
         first = mission(2)
         lk.link.upload(first)

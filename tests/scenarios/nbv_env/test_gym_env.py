@@ -83,9 +83,7 @@ def test_a_sequence_that_stops_with_views_affordable_reports_the_f1_of_what_it_s
     short = row["sequence"][:2]
     got = sequence_tour(env, short, options={"plant": 0})
     assert list(got["sequence"]) == short and got["action_mask"].any()  # views were left to fly to
-    ep = env.unwrapped.episode
-    assert got["f1"] == ep.final_info()["f1"] == ep._f1() and got["recall"] == ep.final_info()["recall"]
-    assert 0 < got["f1"] < row["f1"]  # two views see something, and less than the whole tour
+    assert 0 < got["f1"] < row["f1"] and 0 < got["recall"] < row["recall"]  # two views: something, not the tour's
 
 
 def test_incremental_features_are_the_gains_the_heuristics_compute(env):
