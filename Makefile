@@ -15,8 +15,9 @@ demo: $(STAMP)
 
 # The suite on every core and one more (pytest-xdist; JOBS=0 runs it in this one process), the 25 slowest tests listed at the end.
 # One worker more than the machine has cores: many tests wait on sockets, subprocesses and a vehicle's clock
-# (655 tests: 3 min 1-3 s with 3 workers on 2 quiet cores, about 320 CPU-s; 4 workers measured the same within
-# the host's noise, 3 min 4-14 s.  On a tree that took 3 min 32 s with 3 workers, 2 workers took 4 min 38 s.)
+# (656 tests: 2 min 58 s - 3 min 5 s with 3 workers on 2 quiet cores, 315-320 CPU-s.  4 workers measured the
+# same as 3 within the host's noise (3 min 4-21 s against 3 min 2-14 s, on the tree before the last two
+# changes); on an older tree, 2 workers were 31 % slower.)
 JOBS ?= $(shell echo $$(( $$(nproc 2>/dev/null || echo 1) + 1 )))
 # Bytecode is written even where the environment says not to (PYTHONDONTWRITEBYTECODE): the three workers and
 # the tests' ~45 subprocesses otherwise compile leafnbv and re-rewrite every test module's asserts each time
