@@ -137,7 +137,8 @@ class SimWorld:
             # collection.  The memory itself still leaks (about 140 bytes a vertex); see test_world_surfaces.
             v, f = collision
             verts = tuple(map(tuple, np.asarray(v, float).reshape(-1, 3).tolist()))
-            col = pb.createCollisionShape(pb.GEOM_MESH, vertices=verts, indices=tuple(np.asarray(f, np.int64).ravel().tolist()),
+            tris = tuple(np.asarray(f, np.int64).ravel().tolist())
+            col = pb.createCollisionShape(pb.GEOM_MESH, vertices=verts, indices=tris,
                                           flags=pb.GEOM_FORCE_CONCAVE_TRIMESH, physicsClientId=c)
         if vis < 0 or col < 0:
             raise RuntimeError(f"pybullet could not load mesh {obj_path}")
