@@ -37,7 +37,7 @@ def test_the_companion_takes_off_once_when_the_first_take_off_ack_is_lost(rig):
     # re-sent NAV_TAKEOFF reached a vehicle already climbing and restarted the climb from there (another flight
     # on a loaded machine).  Now the vehicle refuses it as ArduCopter does, and the companion, seeing the climb,
     # takes the refusal for the first copy's success.
-    r = rig(speed=1.0)
+    r = rig(speed=1.0, heartbeat_hz=10.0)  # the companion reads its mode and arming from HEARTBEATs
     send_ack = r.v.conn.mav.command_ack_send
     lost = []
 
@@ -67,7 +67,9 @@ def test_a_streamed_flight_is_over_only_once_its_reference_has_ended_on_the_vehi
     # still flying it; the capture that followed was rendered mid-turn, at a pose that depended on timing
     from leafnbv.flight.trajectory import Limits, Waypoint, plan_leg
 
-    r = rig(speed=1.0)  # paced: the vehicle's clock is the wall clock, so "still flying" lasts long enough to see
+    # paced: the vehicle's clock is the wall clock, so "still flying" lasts long enough to see; the companion
+    # reads its mode and arming from HEARTBEATs, ten a second here
+    r = rig(speed=1.0, heartbeat_hz=10.0)
     link = CompanionLink(r.gcs, 1, ORIGIN)
     try:
         link.connect(10)

@@ -33,7 +33,7 @@ FENCE = Geofence((0.0, 0.0), 1.0, -0.01, 1.0)
 class Rig:
     """A vehicle on the pad at (0, 0, 0) (body at the landed height) and a ground link to it."""
 
-    def __init__(self, flavour="ardupilot", fence=FENCE, obstacle=None, speed=None):
+    def __init__(self, flavour="ardupilot", fence=FENCE, obstacle=None, speed=None, heartbeat_hz=1.0):
         from leafnbv.sim.quadrotor import QuadrotorBody
         from leafnbv.sim.vehicles import preset
         from leafnbv.sim.world import SimWorld
@@ -50,7 +50,8 @@ class Rig:
         self.gcs = open_connection(f"udpin:127.0.0.1:{port}", 255, 190)
         self.vconn = open_connection(f"udpout:127.0.0.1:{port}", 1, 1)
         self.v = SimVehicle(self.vconn, self.world, self.body, ORIGIN, limits_of(p),
-                            params=VehicleParams(flavour=flavour, takeoff_alt=0.3, rtl_alt=0.4, speed=speed), fence=fence,
+                            params=VehicleParams(flavour=flavour, takeoff_alt=0.3, rtl_alt=0.4, speed=speed,
+                                                 heartbeat_hz=heartbeat_hz), fence=fence,
                             home_enu=np.zeros(3))
         self.thread = threading.Thread(target=self.v.serve, kwargs={"wall_timeout": 120}, daemon=True)
         self.thread.start()
@@ -179,7 +180,9 @@ def test_targets_outside_the_geofence_are_refused_not_flown(rig):
 
 @pytest.mark.slow
 def test_takeoff_brake_land_and_rtl_as_commands(rig):
-    r = rig(speed=1.0)  # paced in real time, so that BRAKE arrives mid-leg even on a loaded machine
+    # paced (three times real time), so that BRAKE arrives mid-leg even on a loaded machine: under two busy
+    # processes on 2 cores it took hold 0.15-0.18 m out in 15 runs (0.15-0.16 in real time), against 0.5 m allowed
+    r = rig(speed=3.0)
     r.link.set_mode("GUIDED")
     r.link.arm()
     r.link.command(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 0.3)
@@ -237,7 +240,7 @@ def test_mission_start_command_and_pause_continue(rig):
 def test_do_set_mode_in_both_encodings(rig):
     for flavour, params, name in (("ardupilot", (1, 17, 0), "BRAKE"), ("ardupilot", (1, 5, 0), "LOITER"),
                                   ("px4", (1, 4, 3), "AUTO.LOITER"), ("ardupilot", (1, 4, 0), "GUIDED")):
-        r = rig(flavour=flavour)
+        r = rig(flavour=flavour, heartbeat_hz=10.0)  # each mode is read back from the next HEARTBEAT
         r.link.command(mav.MAV_CMD_DO_SET_MODE, *params)
         assert r.v.mode.name == name
         hb = r.wait_msg("HEARTBEAT", lambda m: m.get_srcComponent() == 1 and m.custom_mode == r.v.mode.custom_mode)

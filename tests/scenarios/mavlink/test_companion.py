@@ -46,9 +46,14 @@ def run_reference(tmp_path_factory):
 
 
 @contextmanager
-def served(tmp_path: Path, flavour: str, on_ready=None):
-    """The reduced demo served in lockstep on ``udpout``; yields ``(vehicle, port)``."""
-    with served_vehicle(tmp_path, flavour, speed=None, overrides=REDUCED, on_ready=on_ready, duration=300) as (v, _, port):
+def served(tmp_path: Path, flavour: str, on_ready=None, heartbeat_hz: float = 10.0):
+    """The reduced demo served in lockstep on ``udpout``; yields ``(vehicle, port)``.  ``heartbeat_hz``: the
+    companion reads the vehicle's mode and arming from its HEARTBEATs, so at the autopilots' 1 Hz each mode
+    change and arming waits up to a second of wall time for the next one (about 18 s over this module); ten a
+    second here, the autopilots' own rate where MAVProxy is the ground station (and in the MAVSDK and MAVProxy
+    interop tests)."""
+    with served_vehicle(tmp_path, flavour, speed=None, overrides=REDUCED + [f"mavlink.heartbeat_hz={heartbeat_hz}"],
+                        on_ready=on_ready, duration=300) as (v, _, port):
         yield v, port
 
 
@@ -242,7 +247,7 @@ def test_mavproxy_attached_as_a_ground_station_changes_nothing(tmp_path, run_ref
     pytest.importorskip("MAVProxy", reason="MAVProxy is installed by `make test` (pip install --no-deps mavproxy pyserial)")
     ref, ref_rows = run_reference
     second = free_udp_port()
-    with served(tmp_path, "ardupilot") as (v, port):
+    with served(tmp_path, "ardupilot", heartbeat_hz=1.0) as (v, port):
         cwd = tmp_path / "mavproxy"
         cwd.mkdir()
         script = Path(sys.executable).parent / "mavproxy.py"
