@@ -238,13 +238,17 @@ def test_mission_start_command_and_pause_continue(rig):
 
 
 def test_do_set_mode_in_both_encodings(rig):
-    for flavour, params, name in (("ardupilot", (1, 17, 0), "BRAKE"), ("ardupilot", (1, 5, 0), "LOITER"),
-                                  ("px4", (1, 4, 3), "AUTO.LOITER"), ("ardupilot", (1, 4, 0), "GUIDED")):
-        r = rig(flavour=flavour, heartbeat_hz=10.0)  # each mode is read back from the next HEARTBEAT
-        r.link.command(mav.MAV_CMD_DO_SET_MODE, *params)
-        assert r.v.mode.name == name
-        hb = r.wait_msg("HEARTBEAT", lambda m: m.get_srcComponent() == 1 and m.custom_mode == r.v.mode.custom_mode)
-        assert hb.autopilot == (mav.MAV_AUTOPILOT_PX4 if flavour == "px4" else mav.MAV_AUTOPILOT_ARDUPILOTMEGA)
+    # PX4 boots in AUTO.LOITER, so its sub-mode encoding is checked on the way back from POSCTL (main mode only)
+    for flavour, changes in (("ardupilot", [((1, 17, 0), "BRAKE")]), ("ardupilot", [((1, 5, 0), "LOITER")]),
+                             ("px4", [((1, 3, 0), "POSCTL"), ((1, 4, 3), "AUTO.LOITER")]),
+                             ("ardupilot", [((1, 4, 0), "GUIDED")])):
+        r = rig(flavour=flavour, heartbeat_hz=10.0)  # each mode is read back from a HEARTBEAT sent after it
+        for params, name in changes:
+            assert r.v.mode.name != name  # a change, not the mode it was in
+            r.link.command(mav.MAV_CMD_DO_SET_MODE, *params)
+            assert r.v.mode.name == name
+            hb = r.wait_msg("HEARTBEAT", lambda m: m.get_srcComponent() == 1 and m.custom_mode == r.v.mode.custom_mode)
+            assert hb.autopilot == (mav.MAV_AUTOPILOT_PX4 if flavour == "px4" else mav.MAV_AUTOPILOT_ARDUPILOTMEGA)
         with pytest.raises(MavlinkRejected, match="DENIED"):
             r.link.command(mav.MAV_CMD_DO_SET_MODE, 1, 99, 0)  # no such mode
 

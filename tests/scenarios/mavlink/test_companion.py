@@ -50,8 +50,8 @@ def served(tmp_path: Path, flavour: str, on_ready=None, heartbeat_hz: float = 10
     """The reduced demo served in lockstep on ``udpout``; yields ``(vehicle, port)``.  ``heartbeat_hz``: the
     companion reads the vehicle's mode and arming from its HEARTBEATs, so at the autopilots' 1 Hz each mode
     change and arming waits up to a second of wall time for the next one (about 18 s over this module); ten a
-    second here, the autopilots' own rate where MAVProxy is the ground station (and in the MAVSDK and MAVProxy
-    interop tests)."""
+    second here, the autopilots' own rate where MAVProxy is the ground station, in the lost-link flight against
+    PX4 (and in the MAVSDK and MAVProxy interop tests)."""
     with served_vehicle(tmp_path, flavour, speed=None, overrides=REDUCED + [f"mavlink.heartbeat_hz={heartbeat_hz}"],
                         on_ready=on_ready, duration=300) as (v, _, port):
         yield v, port
@@ -193,7 +193,8 @@ def test_a_lost_link_mid_leg_stops_the_companion_and_px4_fails_safe(tmp_path):
         v.handle = lambda m: None
 
     box = {}
-    with served(tmp_path, "px4", lambda v: box.setdefault("hook", _on_tour_leg(v, cut))) as (v, port):
+    # at PX4's own 1 Hz: the one companion flight against PX4 at the real HEARTBEAT rate
+    with served(tmp_path, "px4", lambda v: box.setdefault("hook", _on_tour_leg(v, cut)), heartbeat_hz=1.0) as (v, port):
         s = fly_companion(tmp_path, port)
         wait_until(lambda: v.mode.name == "POSCTL" and not v.pilot.need_brake, 30, "the offboard-loss failsafe",
                    detail=lambda: f": {v.mode.name}, {v.statustexts[-3:]}")
