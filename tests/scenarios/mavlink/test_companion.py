@@ -49,7 +49,7 @@ def run_reference(tmp_path_factory):
 def served(tmp_path: Path, flavour: str, on_ready=None, heartbeat_hz: float = 10.0):
     """The reduced demo served in lockstep on ``udpout``; yields ``(vehicle, port)``.  ``heartbeat_hz``: the
     companion reads the vehicle's mode and arming from its HEARTBEATs, so at the autopilots' 1 Hz each mode
-    change and arming waits up to a second of wall time for the next one (about 18 s over this module); ten a
+    change and arming waits up to a second of wall time for the next one (about 16 s over this module); ten a
     second here, the autopilots' own rate where MAVProxy is the ground station, in the lost-link flight against
     PX4 (and in the MAVSDK and MAVProxy interop tests)."""
     with served_vehicle(tmp_path, flavour, speed=None, overrides=REDUCED + [f"mavlink.heartbeat_hz={heartbeat_hz}"],
