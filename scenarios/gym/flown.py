@@ -72,6 +72,8 @@ class FlownRunner:
 
     A pool plant is loaded (or generated) once and kept, and its world is kept while episodes stay on it: a
     flown reset spent about a third of its time regenerating the same plant and a quarter rebuilding its world.
+    So is the mission's set-up on that plant at each budget (geometry, costs, the F1 reference): planning and
+    rendering them again were about 0.3 s of a 0.68 s reset.
     """
 
     def __init__(self, mission, offline: OfflineScenario):
@@ -84,6 +86,8 @@ class FlownRunner:
         self._clouds: dict[str, object] = {}
         self._world = None
         self._world_key: str | None = None
+        self._prepared: dict = {}
+        """budget -> the :class:`~leafnbv.scenarios.mission.setup.PreparedMission` of the world's plant."""
 
     def cloud(self, spec: dict, key: str | None = None):
         """The :class:`~leafnbv.sim.plant.cloud.PlantCloud` of pool plant ``spec`` (read-only arrays, shared
@@ -132,8 +136,11 @@ class FlownRunner:
         s = self.scenario_for(spec, budget)
         self._stack = ExitStack()
         key = _cloud_key(spec)  # once: a file plant's key stats the file
-        session = self._stack.enter_context(mission_session(s, self.cloud(spec, key), progress=False,
-                                                            world=self.world(spec, key)))
+        world = self.world(spec, key)  # before the kept set-ups are looked at: another plant's world drops them
+        session = self._stack.enter_context(mission_session(s, self.cloud(spec, key), progress=False, world=world,
+                                                            prepared=self._prepared.get(budget)))
+        if session.prepared is not None:
+            self._prepared[budget] = session.prepared
         if session.mission is None:
             status = session.rec.outcome.status
             self.end_episode()
@@ -150,6 +157,7 @@ class FlownRunner:
     def _close_world(self) -> None:
         if self._world is not None:
             world, self._world, self._world_key = self._world, None, None
+            self._prepared = {}
             world.close()
 
     def close(self) -> None:

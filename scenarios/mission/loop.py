@@ -287,13 +287,15 @@ class Mission:
 def start_in_world(s: MissionScenario, cloud: PlantCloud, known: PlantCloud, geo: MissionGeometry,
                    rec: MissionRecord, routed: np.ndarray, landing_cost: float, world: SimWorld, body: QuadrotorBody,
                    energy: EnergyAccount | None, on_step=None, truth: PlantCloud | None = None,
-                   own_leaves: np.ndarray | None = None, make_mission=None):
+                   own_leaves: np.ndarray | None = None, make_mission=None, reference=None):
     """The mission in a world already holding the scene: G, the planner's belief, the :class:`Mission` and its
     chooser; ``(mission, choose)``.  ``truth`` the world's labelled scene when it holds more than ``cloud`` (whose
     leaves ``own_leaves``, (L,) bool over ``truth``'s leaves, are the ones this mission scans).
     ``make_mission(s, geo, rec, world, intrinsics, planner, truth, on_step)`` builds the :class:`Mission` whose
     ``fly`` and ``take_frame`` move the vehicle and capture (the MAVLink companion's flies a vehicle over its
-    link; ``body`` is then None); default: ``body`` flown by the geometric controller in ``world``."""
+    link; ``body`` is then None); default: ``body`` flown by the geometric controller in ``world``.
+    ``reference``: ``(G, leaves)`` as :func:`truth_reference` gives them for this scenario, plant and world,
+    kept from an earlier mission (a flown environment's next episode on the same plant); None computes them."""
     model, cands = geo.model, geo.cands
     k = intrinsics_of(s)
     # the scene as each part becomes known (a failure on the way still reports what was)
@@ -302,7 +304,7 @@ def start_in_world(s: MissionScenario, cloud: PlantCloud, known: PlantCloud, geo
         # G: the true leaves a fixed camera sees from the truth's cylinder, whatever the model and camera
         truth_model = model if s.planner.model == "truth" else planner_model_of(cloud, s.plant.voxel)
         renderer = WorldRenderer(world, k, truth_model.digest())
-        reference_points, leaf_points = truth_reference(s, cloud, world)
+        reference_points, leaf_points = truth_reference(s, cloud, world) if reference is None else reference
         rec.scene = dataclasses.replace(rec.scene, reference_points=reference_points, leaf_points=leaf_points,
                                         truth_cloud=truth_model)
         planner = start_planner(s, known, model, cands.views, renderer, k)

@@ -22,7 +22,7 @@ from leafnbv.scenarios.mission.affordable import check_first_view
 from leafnbv.scenarios.mission.energy import EnergyAccount
 from leafnbv.scenarios.mission.loop import Mission, fly_tour, start_in_world
 from leafnbv.scenarios.mission.record import MissionRecord, MissionStatus
-from leafnbv.scenarios.mission.setup import prepare
+from leafnbv.scenarios.mission.setup import PreparedMission, prepare
 from leafnbv.sim.plant.cloud import PlantCloud
 from leafnbv.sim.quadrotor import QuadrotorBody
 from leafnbv.sim.world import SimWorld
@@ -41,6 +41,9 @@ class MissionSession:
     cost: np.ndarray
     blocked: frozenset[int]
     choose: Callable | None = None
+    prepared: PreparedMission | None = None
+    """The set-up to hand the next :func:`mission_session` on the same plant, scenario and world (None until
+    the mission has its world)."""
 
     def problem(self):
         """The planner's problem now (its belief's model and predictions, the mission's budget and costs)."""
@@ -49,16 +52,19 @@ class MissionSession:
 
 @contextmanager
 def mission_session(s: MissionScenario, cloud: PlantCloud, on_step=None, progress: bool = True, on_start=None,
-                    make_mission=None, world: SimWorld | None = None):
+                    make_mission=None, world: SimWorld | None = None, prepared: PreparedMission | None = None):
     """Set up one closed-loop mission on the full labelled ``cloud`` and take off: yields a
     :class:`MissionSession` while its world is open.  ``on_start(record)`` once the record exists (so a
     caller still has it if the mission is stopped), ``on_step(record)`` after every capture;
     ``make_mission`` as :func:`start_in_world` takes it (the battery is then the vehicle's, not modelled
     here: no energy account).  ``world``: a :class:`SimWorld` already holding ``cloud``'s plant (loaded by
     :meth:`SimWorld.load_plant`) to fly in instead of building one; the session takes its vehicle out of it
-    again at the end and leaves it open."""
+    again at the end and leaves it open.  ``prepared``: an earlier session's :attr:`MissionSession.prepared`
+    for this same scenario, plant and ``world``, in place of planning the geometry and the F1 reference again."""
     t0 = time.perf_counter()
-    known, geo, rec, routed, takeoff_cost, landing_cost = prepare(s, cloud)
+    if prepared is not None and world is None:
+        raise ValueError("mission_session: a kept set-up belongs to the world it was made in; pass that world")
+    known, geo, rec, routed, takeoff_cost, landing_cost = prepare(s, cloud) if prepared is None else prepared.unpacked()
     # with take-off and landing charged, s1 itself may not be affordable
     check_first_view(s, geo, rec.setup.budget, (takeoff_cost, landing_cost), rec.setup.budget_unit)
     rec.outcome.timings.geometry = time.perf_counter() - t0
@@ -85,15 +91,18 @@ def mission_session(s: MissionScenario, cloud: PlantCloud, on_step=None, progres
             body.set_gimbal(pad.pitch)  # level on the pad; the take-off turns it to s1's pitch
             energy = EnergyAccount(s.battery.monitor(geo.vehicle), s.battery.think_factor)
         m, choose = start_in_world(s, cloud, known, geo, rec, routed, landing_cost, world, body, energy, on_step,
-                                   make_mission=make_mission)
+                                   make_mission=make_mission,
+                                   reference=None if prepared is None else prepared.reference)
+        kept = PreparedMission(known, geo, rec.setup, routed, takeoff_cost, landing_cost,
+                               (rec.scene.reference_points, rec.scene.leaf_points))
         rec.outcome.timings.setup = time.perf_counter() - t0
         log = m.transit("takeoff", geo.takeoff())  # settles at s1
         if log.status != OK:
             rec.outcome.end(MissionStatus(log.status.value), f"taking off: {log.hit}")
-            yield MissionSession(rec, None, cost, blocked)
+            yield MissionSession(rec, None, cost, blocked, prepared=kept)
             return
         m.arrived(log, 0.0, 0.0, flown=0.0)  # the take-off is reported on its own
-        yield MissionSession(rec, m, cost, blocked, choose)
+        yield MissionSession(rec, m, cost, blocked, choose, prepared=kept)
 
 
 @contextmanager

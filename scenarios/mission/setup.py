@@ -7,12 +7,14 @@ Both are used by the one mission loop (:mod:`~leafnbv.scenarios.mission.loop`) a
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from leafnbv.planner.views import budgets
 from leafnbv.scenarios.config.mission import MissionScenario, energy_budget_wh
 from leafnbv.scenarios.mission.energy import move_energy_wh, plan_energy_wh
-from leafnbv.scenarios.mission.geometry import mission_geometry
+from leafnbv.scenarios.mission.geometry import MissionGeometry, mission_geometry
 from leafnbv.scenarios.mission.planning import planner_cloud
 from leafnbv.scenarios.mission.reconstruction import FlownReconstruction
 from leafnbv.scenarios.mission.record import MissionRecord, MissionSetup, Observations
@@ -46,6 +48,29 @@ def prepare(s: MissionScenario, cloud: PlantCloud, obstacle: PlantCloud | None =
         routed = move_energy_wh(geo.routed, geo.vehicle, hover_w)
         landing_cost, takeoff_cost = plan_energy_wh(geo.landing(), hover_w), plan_energy_wh(geo.takeoff(), hover_w)
     return known, geo, rec, routed, takeoff_cost, landing_cost
+
+
+@dataclass(frozen=True, eq=False)
+class PreparedMission:
+    """What :func:`prepare` and the take-off fix for a scenario on one plant in one world, all but the record:
+    kept, it sets the next mission on that plant up without planning its geometry or rendering its F1
+    reference again (a flown Gymnasium environment's next episode)."""
+
+    known: PlantCloud
+    geo: MissionGeometry
+    setup: MissionSetup
+    routed: np.ndarray
+    """(M, M) the planner's costs between candidates, in the budget's unit."""
+    takeoff_cost: float
+    landing_cost: float
+    reference: tuple[np.ndarray, np.ndarray]
+    """``(G, leaves)`` (K, 3) and (L, 3) metres world, as :func:`~leafnbv.scenarios.mission.planning.truth_reference`
+    gave them in that world."""
+
+    def unpacked(self):
+        """``prepare``'s tuple, with a fresh record."""
+        rec = MissionRecord(self.setup, Observations(self.geo.model))
+        return self.known, self.geo, rec, self.routed, self.takeoff_cost, self.landing_cost
 
 
 def flown_reconstruction(s: MissionScenario, model: PlantCloud, cloud: PlantCloud) -> FlownReconstruction:

@@ -50,6 +50,10 @@ def test_a_flown_tour_charges_what_was_flown_and_lands(mission):
         world, first = env._flown._world, (list(rec.seen.sequence), rec.charged, info["f1"], rec.flight.flown_total)
         obs, info = env.reset(seed=0)
         assert env._flown._world is world and world.vehicle_uid is not None
+        # and on the set-up planned for the first (geometry, costs, F1 reference), in a record of its own
+        again = env.episode.rec
+        assert again is not rec and again.setup is rec.setup
+        assert again.scene.reference_points is rec.scene.reference_points
         for v in first[0][1:]:
             _, _, done, _, info = env.step(v)
         rec = env.episode.rec
