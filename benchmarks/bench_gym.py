@@ -6,8 +6,8 @@ visibility, unless the visibility cache has it), then uniformly random masked ac
 B9 at B1 for ``--seconds``, reported cold (the first 2,000 steps, the per-leaf memo empty) and over
 the whole run, plus the same with the greedy CIG chooser (the steps a trained policy would take
 repeat more than random ones do).  Flown: seconds per step (take-off and capture included in the
-reset) for ``--flown-steps`` steps of the demo mission's settings.  Target (issue 27): >= 1,000
-offline steps/s after the first reset.
+reset) for ``--flown-steps`` steps of the demo mission's settings, then three more resets on the same
+plant.  Target (issue 27): >= 1,000 offline steps/s after the first reset.
 """
 
 from __future__ import annotations
@@ -64,8 +64,14 @@ def flown(n: int) -> None:
             times.append(time.perf_counter() - t)
             if done:
                 break
+        resets = []
+        for k in range(3):  # the same plant again: its world and its mission's set-up are kept
+            t = time.perf_counter()
+            env.reset(seed=k + 1)
+            resets.append(time.perf_counter() - t)
         print(f"flown B2 B1: reset (world, take-off, s1 capture) {first:6.1f} s; {len(times)} steps, "
-              f"{np.mean(times):6.2f} s/step ({1 / np.mean(times):.2f} steps/s)")
+              f"{np.mean(times):6.2f} s/step ({1 / np.mean(times):.2f} steps/s); next resets on the same plant "
+              f"{np.mean(resets):.2f} s (of 3)")
     finally:
         env.close()
 
