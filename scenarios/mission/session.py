@@ -62,7 +62,7 @@ def mission_session(s: MissionScenario, cloud: PlantCloud, on_step=None, progres
     again at the end and leaves it open.  ``prepared``: an earlier session's :attr:`MissionSession.prepared`
     for this same scenario, plant and ``world``, in place of planning the geometry and the F1 reference again."""
     t0 = time.perf_counter()
-    if prepared is not None and world is None:
+    if prepared is not None and (world is None or prepared.world is not world):
         raise ValueError("mission_session: a kept set-up belongs to the world it was made in; pass that world")
     known, geo, rec, routed, takeoff_cost, landing_cost = prepare(s, cloud) if prepared is None else prepared.unpacked()
     # with take-off and landing charged, s1 itself may not be affordable
@@ -93,8 +93,8 @@ def mission_session(s: MissionScenario, cloud: PlantCloud, on_step=None, progres
         m, choose = start_in_world(s, cloud, known, geo, rec, routed, landing_cost, world, body, energy, on_step,
                                    make_mission=make_mission,
                                    reference=None if prepared is None else prepared.reference)
-        kept = PreparedMission(known, geo, rec.setup, routed, takeoff_cost, landing_cost,
-                               (rec.scene.reference_points, rec.scene.leaf_points))
+        kept = prepared or PreparedMission(known, geo, rec.setup, routed, takeoff_cost, landing_cost,
+                                           (rec.scene.reference_points, rec.scene.leaf_points), world)
         rec.outcome.timings.setup = time.perf_counter() - t0
         log = m.transit("takeoff", geo.takeoff())  # settles at s1
         if log.status != OK:

@@ -52,8 +52,9 @@ def prepare(s: MissionScenario, cloud: PlantCloud, obstacle: PlantCloud | None =
 
 @dataclass(frozen=True, eq=False)
 class PreparedMission:
-    """What :func:`prepare` and the take-off fix for a scenario on one plant in one world, all but the record:
-    kept, it sets the next mission on that plant up without planning its geometry or rendering its F1
+    """:func:`prepare`'s results but the record, and the F1 reference that
+    :func:`~leafnbv.scenarios.mission.loop.start_in_world` rendered, for a scenario on one plant in one
+    ``world``: kept, they set the next mission on that plant up without planning its geometry or rendering its
     reference again (a flown Gymnasium environment's next episode)."""
 
     known: PlantCloud
@@ -65,7 +66,9 @@ class PreparedMission:
     landing_cost: float
     reference: tuple[np.ndarray, np.ndarray]
     """``(G, leaves)`` (K, 3) and (L, 3) metres world, as :func:`~leafnbv.scenarios.mission.planning.truth_reference`
-    gave them in that world."""
+    gave them in ``world``."""
+    world: object
+    """The :class:`~leafnbv.sim.world.SimWorld` they were made in (the reference is what its camera saw)."""
 
     def unpacked(self):
         """``prepare``'s tuple, with a fresh record."""

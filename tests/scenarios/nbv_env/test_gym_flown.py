@@ -34,10 +34,12 @@ def test_a_flown_tour_charges_what_was_flown_and_lands(mission):
         obs, info = env.reset(seed=0)
         rec = env.episode.rec
         f1_start, total, done, steps = env.episode._last_f1, 0.0, False, 0
+        seen_obs = [obs]
         while not done:
             cig = obs[:-3].reshape(env.n_views, -1)[:, 1]
             before = rec.charged
-            _, r, done, _, info = env.step(int(np.argmax(np.where(info["action_mask"], cig, -1))))
+            obs, r, done, _, info = env.step(int(np.argmax(np.where(info["action_mask"], cig, -1))))
+            seen_obs.append(obs)
             steps += 1
             total += r
             assert rec.charged > before  # the flight is charged
@@ -54,10 +56,13 @@ def test_a_flown_tour_charges_what_was_flown_and_lands(mission):
         again = env.episode.rec
         assert again is not rec and again.setup is rec.setup
         assert again.scene.reference_points is rec.scene.reference_points
+        again_obs = [obs]
         for v in first[0][1:]:
-            _, _, done, _, info = env.step(v)
+            obs, _, done, _, info = env.step(v)
+            again_obs.append(obs)
         rec = env.episode.rec
         assert done and (list(rec.seen.sequence), rec.charged, info["f1"], rec.flight.flown_total) == first
+        assert len(again_obs) == len(seen_obs) and all(np.array_equal(a, b) for a, b in zip(again_obs, seen_obs))
     finally:
         env.close()
     assert env._flown._world is None
