@@ -147,12 +147,15 @@ class GeometricController:
         self.gains = gains if gains is not None else design_gains(params, self.dt)
         tl = self.gains.lead * params.motor_tau
         self._phi = math.exp(-self.dt / tl) if tl > 0 else 0.0
+        self._mix = allocation(params)[1]
+        """(4, 4) [thrust, Mx, My, Mz] -> rotor thrusts, N: looked up once, not every step."""
         self.reset()
 
     def reset(self) -> None:
         self.integral = np.zeros(3)
         """Position error integral, m s, world."""
-        self._lead_state: np.ndarray | None = None
+        self._lead_state: list[float] | None = None
+        """(4,) rad/s: the lead filter's state (None until the first command)."""
 
     def command(self, state, reference: Reference) -> np.ndarray:
         """(4,) rotor speed commands, rad/s, for ``state`` (a BodyState) to follow ``reference``.
@@ -168,18 +171,22 @@ class GeometricController:
         r20, r21, r22 = 2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)
         # lists of Python floats: the arithmetic is the same IEEE doubles as on numpy scalars, without their cost
         pos, vel, om = state.position.tolist(), state.velocity.tolist(), state.omega.tolist()
-        rp, rv, ra = (np.asarray(x, float).tolist() for x in (reference.position, reference.velocity,
-                                                               reference.acceleration))
+        rp = np.asarray(reference.position, float).tolist()
+        rv = np.asarray(reference.velocity, float).tolist()
+        ra = np.asarray(reference.acceleration, float).tolist()
         ex, ey, ez = pos[0] - rp[0], pos[1] - rp[1], pos[2] - rp[2]
         # integral with anti wind-up: each axis's term is clamped to max_integral
-        it = self.integral
+        # read out as Python floats: an element of the array is a numpy scalar, and one of them in a sum made
+        # every later line numpy-scalar arithmetic (the same IEEE doubles, ten times slower: 53 -> 20 us a call)
+        i0, i1, i2 = self.integral.tolist()
         lim = g.max_integral / g.ki if g.ki > 0 else 0.0
-        it[0] = min(max(it[0] + ex * self.dt, -lim), lim)
-        it[1] = min(max(it[1] + ey * self.dt, -lim), lim)
-        it[2] = min(max(it[2] + ez * self.dt, -lim), lim)
-        ax = -g.kp * ex - g.kv * (vel[0] - rv[0]) - g.ki * it[0] + ra[0]
-        ay = -g.kp * ey - g.kv * (vel[1] - rv[1]) - g.ki * it[1] + ra[1]
-        az = -g.kp * ez - g.kv * (vel[2] - rv[2]) - g.ki * it[2] + ra[2] + G
+        i0 = min(max(i0 + ex * self.dt, -lim), lim)
+        i1 = min(max(i1 + ey * self.dt, -lim), lim)
+        i2 = min(max(i2 + ez * self.dt, -lim), lim)
+        self.integral[:] = (i0, i1, i2)
+        ax = -g.kp * ex - g.kv * (vel[0] - rv[0]) - g.ki * i0 + ra[0]
+        ay = -g.kp * ey - g.kv * (vel[1] - rv[1]) - g.ki * i1 + ra[1]
+        az = -g.kp * ez - g.kv * (vel[2] - rv[2]) - g.ki * i2 + ra[2] + G
         # limit the tilt the controller may ask for
         horiz = math.hypot(ax, ay)
         max_h = max(az, 0.2 * G) * math.tan(math.radians(p.max_tilt_deg))
@@ -217,13 +224,15 @@ class GeometricController:
         tx = jx * (-g.kr * erx - g.kw * ewx) + (wy * jz * wz - wz * jy * wy)
         ty = jy * (-g.kr * ery - g.kw * ewy) + (wz * jx * wx - wx * jz * wz)
         tz = jz * (-g.kr * erz - g.kw * ewz) + (wx * jy * wy - wy * jx * wx)
-        rotor_thrust = allocation(p)[1] @ np.array([thrust, tx, ty, tz])
-        want = np.sqrt(np.clip(rotor_thrust, 0.0, None) / p.k_f)
+        rotor_thrust = self._mix @ np.array([thrust, tx, ty, tz])  # numpy's (BLAS) matmul: keep its bits
+        want = np.sqrt(np.maximum(rotor_thrust, 0.0) / p.k_f)  # np.clip(x, 0, None), without its wrapper's cost
         if g.lead >= 1.0:
             return want
-        # lead (tau s + 1) / (alpha tau s + 1) = 1 / alpha + (1 - 1 / alpha) / (alpha tau s + 1)
-        if self._lead_state is None:
-            self._lead_state = want.copy()
-        out = want / g.lead + (1.0 - 1.0 / g.lead) * self._lead_state
-        self._lead_state = self._phi * self._lead_state + (1.0 - self._phi) * want
-        return out
+        # lead (tau s + 1) / (alpha tau s + 1) = 1 / alpha + (1 - 1 / alpha) / (alpha tau s + 1), rotor by rotor
+        # in Python floats (element-wise, the same operations numpy does on the 4-vectors)
+        w = want.tolist()
+        ls = self._lead_state if self._lead_state is not None else w
+        a, b, phi = g.lead, 1.0 - 1.0 / g.lead, self._phi
+        out = [wi / a + b * li for wi, li in zip(w, ls)]
+        self._lead_state = [phi * li + (1.0 - phi) * wi for wi, li in zip(w, ls)]
+        return np.array(out)

@@ -19,6 +19,7 @@ carry no force; a body resting 5 mm above the pad is not a collision.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from enum import Enum
 
@@ -155,8 +156,8 @@ def fly(world, vehicle, legs: list[Leg], controller: Controller, params: FlyPara
             p_ref, v_ref, a_ref, yaw, yaw_rate, pitch = leg.at(t_leg)
             s = vehicle.state()
             rot = s.rotation
-            err = float(np.linalg.norm(s.position - p_ref))
-            speed = float(np.linalg.norm(s.velocity))
+            d, vel = s.position - p_ref, s.velocity
+            err, speed = math.sqrt(d.dot(d)), math.sqrt(vel.dot(vel))  # np.linalg.norm's own sum, less its cost
             for key, val in zip(rows, (t, s.position, s.velocity, s.quat_xyzw, s.rotor_speeds, p_ref, err, li)):
                 rows[key].append(val)
             max_err = max(max_err, err)

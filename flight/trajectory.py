@@ -91,7 +91,8 @@ class Leg:
     def at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, float, float]:
         """Reference at time ``t`` s (clamped to the leg): position, velocity, acceleration, yaw, yaw rate, pitch."""
         t = min(max(t, 0.0), self.duration)
-        p, v, a = (np.array(x) for x in self._pos.at_time(min(t, self._pos.duration)))
+        p, v, a = self._pos.at_time(min(t, self._pos.duration))
+        p, v, a = np.array(p), np.array(v), np.array(a)
         ap, av, _ = self._ang.at_time(min(t, self._ang.duration))
         return p, v, a, self._yaw0 + ap[0], av[0], ap[1]
 

@@ -137,10 +137,12 @@ def rotor_lag(w: np.ndarray, w_cmd: np.ndarray, dt: float, p: QuadParams) -> np.
                      for wi, ci in zip(np.asarray(w, float).tolist(), np.asarray(w_cmd, float).tolist())])
 
 
-def rotor_wrench(w: np.ndarray, p: QuadParams) -> tuple[float, np.ndarray]:
-    """Total thrust (N, along body z) and torque (3,) N m in the body frame of rotor speeds ``w`` (rad/s)."""
+def rotor_wrench(w: np.ndarray, p: QuadParams, mix: np.ndarray | None = None) -> tuple[float, np.ndarray]:
+    """Total thrust (N, along body z) and torque (3,) N m in the body frame of rotor speeds ``w`` (rad/s);
+    ``mix`` is ``allocation(p)[0]`` if the caller holds it."""
     t = p.k_f * w**2
-    wrench = allocation(p)[0] @ t  # [thrust, Mx, My, Mz]: sum of r_i x (0, 0, t_i) plus the reaction torques
+    wrench = (allocation(p)[0] if mix is None else mix) @ t  # [thrust, Mx, My, Mz]: sum of r_i x (0, 0, t_i)
+    # plus the reaction torques
     return float(wrench[0]), wrench[1:]
 
 
@@ -189,6 +191,7 @@ class QuadrotorBody:
         pb.setJointMotorControl2(self.uid, 0, pb.POSITION_CONTROL, targetPosition=0.0, force=0.05, physicsClientId=c)
         world.vehicle_uid = self.uid
         self.w = np.full(4, params.hover_speed)
+        self._mix = allocation(params)[0]  # looked up once, not every physics step
         self.air = Wind(wind, rng)
         self.air_velocity = np.zeros(3)
         """(3,) m/s world: the air velocity of the last step."""
@@ -215,7 +218,7 @@ class QuadrotorBody:
         """Advance the motors and the wind one step and apply rotor and drag forces for the next physics step."""
         pb, c = self.world.pb, self.world.client
         self.w = rotor_lag(self.w, np.asarray(w_cmd, float), dt, self.p)
-        thrust, torque_b = rotor_wrench(self.w, self.p)
+        thrust, torque_b = rotor_wrench(self.w, self.p, self._mix)
         self.air_velocity = self.air.step(dt) if not self.wind.calm else self.air_velocity
         # body-frame force: thrust along z plus drag on the velocity relative to the air
         force_b = drag_body(self.w, rot_body_to_world.T @ (np.asarray(velocity, float) - self.air_velocity), self.p)
