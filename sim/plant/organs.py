@@ -23,8 +23,13 @@ def grid_triangles(nu: int, nv: int) -> np.ndarray:
 
 def triangle_areas(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     """(T,) float64 m^2 area of each triangle."""
-    p = vertices[triangles]
-    return 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
+    v, f = np.asarray(vertices, np.float64), np.asarray(triangles, np.int64)
+    p0, p1, p2 = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    (ax, ay, az), (bx, by, bz) = (p1 - p0).T, (p2 - p0).T
+    # the cross product and its norm written out: np.cross's and np.linalg.norm's own operations, in their
+    # order (the same bits), without their copies (a generated plant samples ~10^5 triangles a stage)
+    cx, cy, cz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+    return 0.5 * np.sqrt(cx * cx + cy * cy + cz * cz)
 
 
 def mesh_area(mesh: Mesh) -> float:
@@ -133,22 +138,24 @@ def scale(mesh: Mesh, k: float) -> Mesh:
 
 
 def sample_triangles(vertices: np.ndarray, triangles: np.ndarray, n: int,
-                     rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+                     rng: np.random.Generator, areas: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``n`` points spread uniformly by area, and the triangle each lies on.
 
     Returns (n, 3) float64 points in the mesh's frame and (n,) int64 triangle
-    indices.  Raises ValueError if the mesh has no area.
+    indices.  ``areas``: the (T,) :func:`triangle_areas`, if the caller has them.  Raises ValueError if the
+    mesh has no area.
     """
     v, f = np.asarray(vertices, np.float64), np.asarray(triangles, np.int64)
-    areas = triangle_areas(v, f)
+    areas = triangle_areas(v, f) if areas is None else areas
     total = areas.sum()
     if not total > 0:
         raise ValueError("mesh has no area to sample")
     faces = rng.choice(len(f), size=n, p=areas / total).astype(np.int64)
     r1 = np.sqrt(rng.random(n))
     r2 = rng.random(n)
-    p = v[f[faces]]
-    pts = (1 - r1)[:, None] * p[:, 0] + (r1 * (1 - r2))[:, None] * p[:, 1] + (r1 * r2)[:, None] * p[:, 2]
+    corners = f[faces]
+    p0, p1, p2 = v[corners[:, 0]], v[corners[:, 1]], v[corners[:, 2]]  # contiguous, not strided views
+    pts = (1 - r1)[:, None] * p0 + (r1 * (1 - r2))[:, None] * p1 + (r1 * r2)[:, None] * p2
     return pts, faces
 
 
@@ -159,11 +166,12 @@ def sample_surface(mesh: Mesh, spacing: float, rng: np.random.Generator, noise: 
     triangle's normal, as a scanner's range noise would.
     """
     v, f = mesh
-    total = triangle_areas(v, f).sum()
+    areas = triangle_areas(v, f)
+    total = areas.sum()
     n = int(rng.poisson(total / spacing**2)) if total > 0 else 0
     if n == 0:
         return np.zeros((0, 3))
-    pts, tri = sample_triangles(v, f, n, rng)
+    pts, tri = sample_triangles(v, f, n, rng, areas)
     if noise > 0:
         p = v[f[tri]]
         nrm = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
