@@ -1,20 +1,44 @@
-"""Shared fixtures: one isolated mesh cache for the whole run (shared by pytest-xdist's workers)."""
+"""Shared fixtures: one isolated mesh cache for the whole run (shared by pytest-xdist's workers); the test
+processes' garbage-collector thresholds; the readers of the shared reduced demo run first."""
 
+import gc
 import os
 
 import pytest
 
+GC_THRESHOLD = (10_000, 10, 10)
+"""The test processes' garbage-collector thresholds (Python's default: 700, 10, 10).  A worker keeps the objects
+of the tests it ran (plants, worlds, records, module fixtures), and every full collection walks them all:
+9.3 CPU-s of collections in a run of the suite at the default, 2.5 at this (measured with gc.callbacks, 656
+tests on 3 workers).  Only this process's cyclic garbage waits longer; leafnbv itself leaves the default alone."""
+
 
 def pytest_configure(config):
-    """Rewrite the asserts of test files only, not of the packages that ship a pytest plugin.
+    """Collect garbage less often (:data:`GC_THRESHOLD`), and rewrite the asserts of test files only, not of the
+    packages that ship a pytest plugin.
 
     pytest marks every module of such a distribution for assertion rewriting.  Dash (which Open3D imports
     for its web viewer; its plugin is disabled in addopts) and Hypothesis are two: each worker re-parsed and
     rewrote their ~290 modules on first import, about 3 CPU-s a worker.  Their asserts are not ours."""
+    gc.set_threshold(*GC_THRESHOLD)
     hook = getattr(config.pluginmanager, "rewrite_hook", None)
     must = getattr(hook, "_must_rewrite", None)  # pytest's own set of marked names (private: absent, skip)
     if isinstance(must, set):
         must.difference_update({"dash", "hypothesis", "_hypothesis_pytestplugin", "_hypothesis_globals"})
+
+
+def pytest_collection_modifyitems(session, config, items):
+    """The tests that read the shared reduced demo run (``reduced_demo_run``, tests/scenarios/conftest.py) first.
+
+    The fixture is session-scoped, so once per process, and pytest-xdist's workers are processes: spread over
+    the collection order, its readers landed on all three workers and the mission ran three times (14 CPU-s,
+    8 of them repeats).  ``--dist worksteal`` hands each worker a contiguous range and steals from the ends of
+    the ranges, so readers placed first all run on the first worker, once.  The order within each group is
+    kept."""
+    def reads_it(item) -> bool:
+        return "reduced_demo_run" in getattr(item, "fixturenames", ()) or item.get_closest_marker("reduced_demo")
+
+    items[:] = [it for it in items if reads_it(it)] + [it for it in items if not reads_it(it)]
 
 
 def _shared_cache_root(tmp_path_factory) -> "os.PathLike":

@@ -34,7 +34,8 @@ def test_presets_exist():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("preset", PRESETS, ids=lambda p: p.name)
+@pytest.mark.parametrize("preset", [pytest.param(p, marks=pytest.mark.reduced_demo) if p == DEMO else p for p in PRESETS],
+                         ids=lambda p: p.name)
 def test_every_preset_runs_reduced(preset, tmp_path, monkeypatch, request):
     import leafnbv.scenarios.evaluation.fixed_density as fd
 
