@@ -177,7 +177,8 @@ class GeometricController:
         ex, ey, ez = pos[0] - rp[0], pos[1] - rp[1], pos[2] - rp[2]
         # integral with anti wind-up: each axis's term is clamped to max_integral
         # read out as Python floats: an element of the array is a numpy scalar, and one of them in a sum made
-        # every later line numpy-scalar arithmetic (the same IEEE doubles, ten times slower: 53 -> 20 us a call)
+        # every later line numpy-scalar arithmetic (the same IEEE doubles at several times a float's cost; with
+        # the lead filter below in floats too, a call went from 53 to 27 us)
         i0, i1, i2 = self.integral.tolist()
         lim = g.max_integral / g.ki if g.ki > 0 else 0.0
         i0 = min(max(i0 + ex * self.dt, -lim), lim)

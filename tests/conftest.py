@@ -10,7 +10,8 @@ GC_THRESHOLD = (10_000, 10, 10)
 """The test processes' garbage-collector thresholds (Python's default: 700, 10, 10).  A worker keeps the objects
 of the tests it ran (plants, worlds, records, module fixtures), and every full collection walks them all:
 9.3 CPU-s of collections in a run of the suite at the default, 2.5 at this (measured with gc.callbacks, 656
-tests on 3 workers).  Only this process's cyclic garbage waits longer; leafnbv itself leaves the default alone."""
+tests on 3 workers).  Only the test processes' cyclic garbage (and that of the pool workers they fork) waits
+longer; leafnbv itself leaves the default alone."""
 
 
 def pytest_configure(config):
@@ -33,10 +34,11 @@ def pytest_collection_modifyitems(session, config, items):
     The fixture is session-scoped, so once per process, and pytest-xdist's workers are processes: spread over
     the collection order, its readers landed on all three workers and the mission ran three times (14 CPU-s,
     8 of them repeats).  ``--dist worksteal`` hands each worker a contiguous range and steals from the ends of
-    the ranges, so readers placed first all run on the first worker, once.  The order within each group is
-    kept."""
+    the ranges, so readers placed first all run on the first worker, once, as long as they fit in its range (a
+    whole run: 9 readers, ~218 tests a range; a small selection may still spread them).  The order within each
+    group is kept."""
     def reads_it(item) -> bool:
-        return "reduced_demo_run" in getattr(item, "fixturenames", ()) or item.get_closest_marker("reduced_demo")
+        return "reduced_demo_run" in getattr(item, "fixturenames", ()) or bool(item.get_closest_marker("reduced_demo"))
 
     items[:] = [it for it in items if reads_it(it)] + [it for it in items if not reads_it(it)]
 
