@@ -48,16 +48,17 @@ class LearnedPolicy:
         self.path = str(path)
         self.name = name or f"learned:{path}"
         self.model = load_model(self.path)
-        self._n_ref: dict[int, int] = {}
+        self._n_ref: tuple[object, int] | None = None
+        """(the problem's visible sets, its reference leaf points): the object itself is held, not its id(),
+        which a later problem's could reuse once the first is freed."""
 
     def next_view(self, problem: PlanningProblem, state, current, visited, budget_left):
         ok = affordable(problem, current, visited, budget_left)
         if not ok.any():
             return None
-        key = id(problem.visible)
-        if key not in self._n_ref:
-            self._n_ref = {key: reference_leaf_points(problem)}
-        obs = encode(problem, state, current, visited, budget_left, self._n_ref[key])
+        if self._n_ref is None or self._n_ref[0] is not problem.visible:
+            self._n_ref = (problem.visible, reference_leaf_points(problem))
+        obs = encode(problem, state, current, visited, budget_left, self._n_ref[1])
         if self.model.observation_space.shape != obs.shape:
             raise LearnedPolicyError(f"learned policy {self.path}: trained on {self.model.observation_space.shape} "
                                      f"features, the problem has {obs.shape} ({len(problem.candidates)} views)")
