@@ -141,8 +141,8 @@ def rotor_wrench(w: np.ndarray, p: QuadParams, mix: np.ndarray | None = None) ->
     """Total thrust (N, along body z) and torque (3,) N m in the body frame of rotor speeds ``w`` (rad/s);
     ``mix`` is ``allocation(p)[0]`` if the caller holds it."""
     t = p.k_f * w**2
-    wrench = (allocation(p)[0] if mix is None else mix) @ t  # [thrust, Mx, My, Mz]: sum of r_i x (0, 0, t_i)
-    # plus the reaction torques
+    # [thrust, Mx, My, Mz]: sum of r_i x (0, 0, t_i) plus the reaction torques
+    wrench = (allocation(p)[0] if mix is None else mix) @ t
     return float(wrench[0]), wrench[1:]
 
 
