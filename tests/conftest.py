@@ -40,7 +40,7 @@ def pytest_collection_modifyitems(session, config, items):
     def reads_it(item) -> bool:
         return "reduced_demo_run" in getattr(item, "fixturenames", ()) or bool(item.get_closest_marker("reduced_demo"))
 
-    items[:] = [it for it in items if reads_it(it)] + [it for it in items if not reads_it(it)]
+    items.sort(key=lambda it: not reads_it(it))  # stable: readers first, each group in its own order
 
 
 def _shared_cache_root(tmp_path_factory) -> "os.PathLike":
