@@ -113,10 +113,13 @@ def mesh_leaves(leaves: list[np.ndarray], params: MeshParams = MeshParams(), cac
         from concurrent.futures import ProcessPoolExecutor
         from concurrent.futures.process import BrokenProcessPool
 
+        # a fresh server process to fork workers from: this one may hold pybullet and Open3D's thread pools.  The
+        # server imports this module and Open3D once, before it forks any worker: each worker imported them itself
+        # (about 1.5 CPU-s a worker, 2 workers a pool; a preload that fails is skipped, and the worker imports).
+        ctx = mp.get_context("forkserver")
+        ctx.set_forkserver_preload([__name__, "open3d"])
         try:
-            # a fresh server process to fork workers from: this one may hold pybullet and Open3D's thread pools
-            with _workers_skip_main(), ProcessPoolExecutor(max_workers=workers,
-                                                           mp_context=mp.get_context("forkserver")) as pool:
+            with _workers_skip_main(), ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
                 for k, mesh in zip(missing, pool.map(_mesh_into_cache, [(leaves[k], params, paths[k])
                                                                        for k in missing])):
                     out[k] = mesh
