@@ -13,6 +13,13 @@ def _ro(a: np.ndarray) -> np.ndarray:
     return a
 
 
+def _members(leaf_index: np.ndarray, n_leaves: int) -> tuple[np.ndarray, ...]:
+    """``n_leaves`` read-only (N_l,) int64 arrays: the indices where ``leaf_index`` (N,) equals each leaf, ascending."""
+    order = np.argsort(leaf_index, kind="stable")  # stable: ascending indices within each leaf
+    ends = np.searchsorted(leaf_index[order], np.arange(n_leaves + 1), side="left")
+    return tuple(_ro(order[ends[k]:ends[k + 1]].astype(np.int64)) for k in range(n_leaves))
+
+
 @dataclass(frozen=True, eq=False)
 class ObservationState:
     """Observed points of the plant model and per-leaf statistics CIG needs.
@@ -24,6 +31,8 @@ class ObservationState:
         centroid: (L, 3) float64 metres, mean of each leaf's observed points (NaN if none).
         d95: (L,) float64 metres, 95th percentile of observed distances to the centroid (NaN if none).
         n_observed: (L,) int64 observed points per leaf.
+        leaf_members: L arrays, (N_l,) int64 ascending: the points of each leaf (shared, read-only; built by
+            :meth:`empty`, so that :meth:`add` touches only a leaf's own points, not all N per leaf).
     """
 
     points: np.ndarray
@@ -32,6 +41,7 @@ class ObservationState:
     centroid: np.ndarray
     d95: np.ndarray
     n_observed: np.ndarray
+    leaf_members: tuple[np.ndarray, ...] | None = None
 
     @staticmethod
     def empty(points: np.ndarray, leaf_index: np.ndarray) -> "ObservationState":
@@ -42,6 +52,7 @@ class ObservationState:
         return ObservationState(
             points, leaf_index, _ro(np.zeros(len(points), bool)),
             _ro(np.full((n_leaves, 3), np.nan)), _ro(np.full(n_leaves, np.nan)), _ro(np.zeros(n_leaves, np.int64)),
+            _members(leaf_index, n_leaves),
         )
 
     @property
@@ -60,13 +71,15 @@ class ObservationState:
         obs[visible] = True
         centroid, d95, count = self.centroid.copy(), self.d95.copy(), self.n_observed.copy()
         touched = np.unique(self.leaf_index[visible])
+        members = self.leaf_members if self.leaf_members is not None else _members(self.leaf_index, self.n_leaves)
         for leaf in touched[touched >= 0]:
-            pts = self.points[obs & (self.leaf_index == leaf)]
+            m = members[leaf]
+            pts = self.points[m[obs[m]]]  # the rows of obs & (leaf_index == leaf), in the same order
             mu = pts.mean(axis=0)
             centroid[leaf] = mu
             d95[leaf] = np.percentile(np.linalg.norm(pts - mu, axis=1), 95)
             count[leaf] = len(pts)
-        return ObservationState(self.points, self.leaf_index, _ro(obs), _ro(centroid), _ro(d95), _ro(count))
+        return ObservationState(self.points, self.leaf_index, _ro(obs), _ro(centroid), _ro(d95), _ro(count), members)
 
     def covered_leaf_points(self) -> int:
         """Observed leaf points: the paper's objective."""
