@@ -147,6 +147,7 @@ def fly(world, vehicle, legs: list[Leg], controller: Controller, params: FlyPara
     t = t0
     cos_tilt = np.cos(np.radians(params.max_tilt_deg))
     carry = 0.0
+    after_step = None  # the state on_step was handed: nothing moves the body before the next read
     for li, leg in enumerate(legs):
         settle = settle_after is None or li in settle_after
         flown, max_err, t_leg = 0.0, 0.0, carry
@@ -154,7 +155,7 @@ def fly(world, vehicle, legs: list[Leg], controller: Controller, params: FlyPara
         steady, settle_time = 0.0, float("nan")
         while True:
             p_ref, v_ref, a_ref, yaw, yaw_rate, pitch = leg.at(t_leg)
-            s = vehicle.state()
+            s, after_step = (vehicle.state() if after_step is None else after_step), None
             rot = s.rotation
             d, vel = s.position - p_ref, s.velocity
             err, speed = math.sqrt(d.dot(d)), math.sqrt(vel.dot(vel))  # np.linalg.norm's own sum, less its cost
@@ -191,9 +192,11 @@ def fly(world, vehicle, legs: list[Leg], controller: Controller, params: FlyPara
             if contacts:
                 status, hit = COLLISION, _describe_hit(world, contacts[0][2])
                 break
-            if on_step is not None and not on_step(t, vehicle.state()):
-                status, hit = FlightStatus.STOPPED, "stopped by on_step"
-                break
+            if on_step is not None:
+                after_step = vehicle.state()
+                if not on_step(t, after_step):
+                    status, hit = FlightStatus.STOPPED, "stopped by on_step"
+                    break
         reports.append(LegReport(leg.planned_length, flown, t_leg, settle_time, max_err))
         if status != OK:
             break

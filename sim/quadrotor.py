@@ -132,9 +132,13 @@ def rotor_lag(w: np.ndarray, w_cmd: np.ndarray, dt: float, p: QuadParams) -> np.
     Exact for a command held over the step: ``w + (1 - exp(-dt / tau)) (w_cmd - w)``.  Element by element in
     Python floats (the same operations as numpy's, so the same bits: called every physics step).
     """
+    return np.array(_lag_floats(np.asarray(w, float).tolist(), np.asarray(w_cmd, float).tolist(), dt, p))
+
+
+def _lag_floats(w: list, w_cmd: list, dt: float, p: QuadParams) -> list:
+    """:func:`rotor_lag` on lists of 4 floats (rad/s), returning one."""
     a, lo, hi = _lag_gain(dt, p.motor_tau), p.w_min, p.w_max
-    return np.array([min(max(wi + a * (min(max(ci, lo), hi) - wi), lo), hi)
-                     for wi, ci in zip(np.asarray(w, float).tolist(), np.asarray(w_cmd, float).tolist())])
+    return [min(max(wi + a * (min(max(ci, lo), hi) - wi), lo), hi) for wi, ci in zip(w, w_cmd)]
 
 
 def rotor_wrench(w: np.ndarray, p: QuadParams, mix: np.ndarray | None = None) -> tuple[float, np.ndarray]:
@@ -148,13 +152,18 @@ def rotor_wrench(w: np.ndarray, p: QuadParams, mix: np.ndarray | None = None) ->
 
 def drag_body(w: np.ndarray, v_air_body: np.ndarray, p: QuadParams) -> np.ndarray:
     """(3,) N, body frame: parasitic plus rotor drag at rotor speeds ``w`` (4,) rad/s and airspeed (3,) m/s, body."""
+    return np.array(_drag_floats(np.asarray(w, float).tolist(), np.asarray(v_air_body, float).tolist(), p))
+
+
+def _drag_floats(w: list, v_air_body: list, p: QuadParams) -> list:
+    """:func:`drag_body` on lists of floats (4 rad/s, 3 m/s body), returning 3 N."""
     kd, kz = p.rotor_drag
     cx, cy, cz = p.parasitic_drag
-    vx, vy, vz = np.asarray(v_air_body, float).tolist()
+    vx, vy, vz = v_air_body
     speed = math.sqrt(vx * vx + vy * vy + vz * vz)
-    w0, w1, w2, w3 = np.asarray(w, float).tolist()
+    w0, w1, w2, w3 = w
     ws = w0 + w1 + w2 + w3  # numpy sums four left to right: the same bits as np.sum
-    return np.array([-(speed * cx + ws * kd) * vx, -(speed * cy + ws * kd) * vy, -(speed * cz + ws * kz) * vz])
+    return [-(speed * cx + ws * kd) * vx, -(speed * cy + ws * kd) * vy, -(speed * cz + ws * kz) * vz]
 
 
 @dataclass(frozen=True)
@@ -215,16 +224,30 @@ class QuadrotorBody:
         return float(self.world.pb.getJointState(self.uid, 0, physicsClientId=self.world.client)[0])
 
     def apply(self, w_cmd: np.ndarray, rot_body_to_world: np.ndarray, velocity: np.ndarray, dt: float) -> None:
-        """Advance the motors and the wind one step and apply rotor and drag forces for the next physics step."""
+        """Advance the motors and the wind one step and apply rotor and drag forces for the next physics step.
+
+        In Python floats where numpy would do the same IEEE operations in the same order (called every physics
+        step); the two products that numpy hands to BLAS (the mixer, and the body-to-world rotation of the
+        torque, whose kernels may fuse multiply-adds) stay numpy's, so every bit is as it was.
+        """
         pb, c = self.world.pb, self.world.client
-        self.w = rotor_lag(self.w, np.asarray(w_cmd, float), dt, self.p)
-        thrust, torque_b = rotor_wrench(self.w, self.p, self._mix)
+        w = _lag_floats(self.w.tolist(), np.asarray(w_cmd, float).tolist(), dt, self.p)
+        self.w = np.array(w)
+        k_f = self.p.k_f
+        wrench = self._mix @ np.array([k_f * (wi * wi) for wi in w])  # k_f w^2, as numpy's k_f * w**2
+        thrust, torque_b = float(wrench[0]), wrench[1:]
         self.air_velocity = self.air.step(dt) if not self.wind.calm else self.air_velocity
-        # body-frame force: thrust along z plus drag on the velocity relative to the air
-        force_b = drag_body(self.w, rot_body_to_world.T @ (np.asarray(velocity, float) - self.air_velocity), self.p)
+        # body-frame force: thrust along z plus drag on the velocity relative to the air; R^T x written out is
+        # numpy's own order for the transposed product (a sum of three products, left to right)
+        ax, ay, az = self.air_velocity.tolist()
+        vx, vy, vz = np.asarray(velocity, float).tolist()
+        vx, vy, vz = vx - ax, vy - ay, vz - az
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rot_body_to_world.tolist()
+        v_body = [r00 * vx + r10 * vy + r20 * vz, r01 * vx + r11 * vy + r21 * vz, r02 * vx + r12 * vy + r22 * vz]
+        force_b = _drag_floats(w, v_body, self.p)
         force_b[2] += thrust
         # LINK_FRAME with a zero offset applies the force at the centre of mass
-        pb.applyExternalForce(self.uid, -1, force_b.tolist(), [0.0, 0.0, 0.0], pb.LINK_FRAME, physicsClientId=c)
+        pb.applyExternalForce(self.uid, -1, force_b, [0.0, 0.0, 0.0], pb.LINK_FRAME, physicsClientId=c)
         pb.applyExternalTorque(self.uid, -1, (rot_body_to_world @ torque_b).tolist(), pb.WORLD_FRAME, physicsClientId=c)
 
     def camera_pose(self) -> np.ndarray:
