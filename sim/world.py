@@ -76,6 +76,54 @@ class PlantBodies:
     """SHA-1 of every body's mesh: what a camera in this world can see (cache keys of rendered results)."""
 
 
+_COLLISION_SEQUENCES: dict = {}
+"""mesh digest -> (vertex tuples, index tuple) handed to pybullet, for at most _COLLISION_VERTICES vertices."""
+_COLLISION_VERTICES = 400_000
+
+
+def _collision_sequences(v: np.ndarray, f: np.ndarray, key: str | None) -> tuple[tuple, tuple]:
+    """``v`` (V, 3) m and ``f`` (T, 3) as the tuples pybullet's ``createCollisionShape`` takes.
+
+    Tuples, not lists: pybullet 3.2.7 keeps a reference to every vertex it is handed (never released, 1,000
+    vertices leave 1,000 objects behind).  A tuple of floats is no work for the garbage collector, a list is:
+    with lists, a test worker ended holding ~860,000 of them, each scanned by every full collection.  The memory
+    itself leaks (about 140 bytes a vertex; see test_world_surfaces), so a mesh with a ``key`` (its digest)
+    keeps its tuples here and every later world of the same plant hands pybullet the same objects: nothing
+    more leaks, and nothing is converted again (about 50 ms a world of the bundled plant).  Holding them
+    costs nothing pybullet does not already hold; past ``_COLLISION_VERTICES`` the oldest are let go.
+    """
+    hit = _COLLISION_SEQUENCES.get(key) if key is not None else None
+    if hit is None:
+        hit = (tuple(map(tuple, np.asarray(v, float).reshape(-1, 3).tolist())),
+               tuple(np.asarray(f, np.int64).ravel().tolist()))
+        if key is not None:
+            _COLLISION_SEQUENCES[key] = hit
+            held = sum(len(vs) for vs, _ in _COLLISION_SEQUENCES.values())
+            while held > _COLLISION_VERTICES and len(_COLLISION_SEQUENCES) > 1:
+                held -= len(_COLLISION_SEQUENCES.pop(next(iter(_COLLISION_SEQUENCES)))[0])
+    return hit
+
+
+_SCENE_BLOBS: dict = {}
+"""(sha1 of a scene object's points, voxel) -> its read-only cube-blob mesh: the pot or table of a plant is built
+once a process, not at every world (about 45 ms each, a third of loading the bundled plant's world)."""
+
+
+def _scene_blob(points: np.ndarray, voxel: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`cube_blob_mesh` of ``points`` (N, 3) m world, remembered for the last few objects."""
+    pts = np.ascontiguousarray(points, np.float64)
+    key = (hashlib.sha1(pts.tobytes()).hexdigest(), len(pts), float(voxel))
+    hit = _SCENE_BLOBS.get(key)
+    if hit is None:
+        v, f = cube_blob_mesh(pts, voxel)
+        v.setflags(write=False)
+        f.setflags(write=False)
+        if len(_SCENE_BLOBS) >= 8:
+            _SCENE_BLOBS.pop(next(iter(_SCENE_BLOBS)))  # the oldest
+        hit = _SCENE_BLOBS[key] = (v, f)
+    return hit
+
+
 class SimWorld:
     """One pybullet client and the bodies in it.  Use as ``with SimWorld(...) as w:``."""
 
@@ -117,13 +165,14 @@ class SimWorld:
         self.ground_uid = pb.createMultiBody(0, col, vis, basePosition=[0, 0, z - 0.0005], physicsClientId=c)
         return self.ground_uid
 
-    def add_mesh_body(self, obj_path: Path, rgba=(0.3, 0.6, 0.2, 1.0), collision=None) -> int:
+    def add_mesh_body(self, obj_path: Path, rgba=(0.3, 0.6, 0.2, 1.0), collision=None, collision_key: str | None = None) -> int:
         """A static body from an OBJ file (world coordinates), concave collision; returns its uid.
 
         ``collision``: ``(vertices (V, 3) m world, triangles (T, 3))`` to collide with instead of the file's
         mesh.  The world passes each body's one-sided mesh: a Bullet triangle collides on both faces, so the
         file's back faces (there for the renderer) only doubled the triangles, and handing pybullet the
-        arrays skips its OBJ parse (a plant's 47 shapes: 0.49 s -> 0.15 s).
+        arrays skips its OBJ parse (a plant's 47 shapes: 0.49 s -> 0.15 s).  ``collision_key``, a digest of
+        those arrays, lets a later world hand pybullet the same vertex objects again (below).
         """
         pb, c = self.pb, self.client
         vis = pb.createVisualShape(pb.GEOM_MESH, fileName=str(obj_path), rgbaColor=list(rgba), physicsClientId=c)
@@ -131,13 +180,7 @@ class SimWorld:
             col = pb.createCollisionShape(pb.GEOM_MESH, fileName=str(obj_path), flags=pb.GEOM_FORCE_CONCAVE_TRIMESH,
                                           physicsClientId=c)
         else:
-            # tuples, not lists: pybullet 3.2.7 keeps a reference to every vertex it is handed (never released,
-            # 1,000 vertices leave 1,000 objects behind).  A tuple of floats is no work for the garbage collector,
-            # a list is: with lists, a test worker ended holding ~860,000 of them, each scanned by every full
-            # collection.  The memory itself still leaks (about 140 bytes a vertex); see test_world_surfaces.
-            v, f = collision
-            verts = tuple(map(tuple, np.asarray(v, float).reshape(-1, 3).tolist()))
-            tris = tuple(np.asarray(f, np.int64).ravel().tolist())
+            verts, tris = _collision_sequences(*collision, collision_key)
             col = pb.createCollisionShape(pb.GEOM_MESH, vertices=verts, indices=tris,
                                           flags=pb.GEOM_FORCE_CONCAVE_TRIMESH, physicsClientId=c)
         if vis < 0 or col < 0:
@@ -187,7 +230,7 @@ class SimWorld:
                     continue  # unmeshable (degenerate points): the world goes on without this leaf's body
                 v, f, two_sided = m.vertices, m.triangles, True
             elif cls in scene_classes:
-                v, f = cube_blob_mesh(pts, self.params.scene_voxel)
+                v, f = _scene_blob(pts, self.params.scene_voxel)
                 two_sided = False
                 scene.append((cls, inst, v, f))
             else:
@@ -200,7 +243,7 @@ class SimWorld:
                 write_obj(path, v, f, two_sided=two_sided)
             rgba = (0.25, 0.55, 0.2, 1.0) if leaf >= 0 else (
                 (0.3, 0.3, 0.33, 1.0) if cls in scene_classes else (0.45, 0.4, 0.25, 1.0))
-            uid = self.add_mesh_body(path, rgba, collision=(v, f))
+            uid = self.add_mesh_body(path, rgba, collision=(v, f), collision_key=h)
             body_leaf[uid] = leaf
             body_organ[uid] = (cls, inst)
         ground_z = float("nan")

@@ -60,8 +60,11 @@ def test_loading_a_world_leaves_the_garbage_collector_nothing_per_vertex(plant, 
     collection).  Handed tuples of floats, the collector untracks them."""
     import gc
 
+    import leafnbv.sim.world as world
+
     with SimWorld() as w:
         w.load_plant(plant, cache_dir=tmp_path)  # the mesh cache warm: the second load meshes nothing
+    world._COLLISION_SEQUENCES.clear()  # the second world builds its vertex tuples anew, as a new plant's would
     gc.collect()
     before = len(gc.get_objects())
     with SimWorld() as w:
@@ -70,3 +73,26 @@ def test_loading_a_world_leaves_the_garbage_collector_nothing_per_vertex(plant, 
     gc.collect()
     grown = len(gc.get_objects()) - before
     assert n_vertices > 2000 and grown < 0.1 * n_vertices, (grown, n_vertices)
+
+
+def test_a_second_world_of_the_same_plant_leaks_no_vertex_memory(plant, tmp_path):
+    """pybullet never releases the vertex objects a collision shape is handed (about 140 bytes a vertex): a
+    world of the same plant again hands it the same objects, so a process flying many episodes on one plant
+    does not grow by a plant's vertices every world (measured: ~20 MB a world of the bundled plant before)."""
+    import gc
+    import tracemalloc
+
+    with SimWorld() as w:
+        w.load_plant(plant, cache_dir=tmp_path)
+    tracemalloc.start()
+    try:
+        gc.collect()
+        before = tracemalloc.get_traced_memory()[0]
+        with SimWorld() as w:
+            w.load_plant(plant, cache_dir=tmp_path)
+            n_vertices = sum(len(m.vertices) for m in w.plant.leaf_meshes)
+        gc.collect()
+        grown = tracemalloc.get_traced_memory()[0] - before
+    finally:
+        tracemalloc.stop()
+    assert n_vertices > 2000 and grown < 10 * n_vertices, (grown, n_vertices)  # bytes: not 140 a vertex
