@@ -253,7 +253,39 @@ def _default(f: dataclasses.Field):
 
 
 def plain(obj) -> dict:
-    """A scenario or section as JSON-shaped values (tuples become lists)."""
+    """A scenario or section as JSON-shaped values (tuples become lists).
+
+    The values of ``json.loads(json.dumps(dataclasses.asdict(obj)))``, without ``asdict``'s deep copy of every
+    leaf (the JSON round trip copies anyway): a sweep of 2,268 missions spent most of its 4 s loading there.
+    """
     import json
 
-    return json.loads(json.dumps(dataclasses.asdict(obj)))
+    return json.loads(json.dumps(_as_plain(obj)))
+
+
+@lru_cache(maxsize=None)
+def _field_names(cls) -> tuple[str, ...] | None:
+    """The field names of dataclass ``cls``, None for any other type."""
+    return tuple(f.name for f in dataclasses.fields(cls)) if dataclasses.is_dataclass(cls) else None
+
+
+_SCALARS = frozenset({str, int, float, bool, type(None)})
+
+
+def _as_plain(v):
+    """``v`` with every dataclass instance a dict of its fields, as ``dataclasses.asdict`` nests them (not copied)."""
+    t = type(v)
+    if t in _SCALARS:
+        return v
+    if t is list or t is tuple:
+        return [_as_plain(x) for x in v]
+    if t is dict:
+        return {k: _as_plain(x) for k, x in v.items()}
+    names = _field_names(t)
+    if names is not None:
+        return {k: _as_plain(getattr(v, k)) for k in names}
+    if isinstance(v, (list, tuple)):  # a named tuple: a list in JSON either way
+        return [_as_plain(x) for x in v]
+    if isinstance(v, dict):
+        return {k: _as_plain(x) for k, x in v.items()}
+    return v
