@@ -36,6 +36,7 @@ from scipy.spatial import cKDTree
 
 from leafnbv.cells import point_cell_codes
 from leafnbv.sim.camera import DepthFrame, NoiseModel
+from leafnbv.sim.plant.cloud import pack_label, unpack_label
 from leafnbv.sim.state_estimate import EstimateModel, pose_error
 
 RECON_VOXEL = 0.001
@@ -126,8 +127,12 @@ class FlownReconstruction:
         keys = np.asarray(self.model_leaf_keys).reshape(-1, 2)
         self._model_ids = keys[:, 1].astype(np.int64)
         """(M,) each model point's leaf instance id."""
-        uniq, inv = np.unique(keys, axis=0, return_inverse=True) if len(keys) else (np.zeros((0, 2), int), [])
-        self._model_truth = np.array([key_to_truth.get((int(c), int(i)), -1) for c, i in uniq], np.int32)[
+        # the distinct keys by one 1-D unique of the pairs packed into an int64 (a row-wise unique sorts rows
+        # as opaque bytes: about 4x slower on the demo's model)
+        packed = pack_label(keys[:, 0], keys[:, 1])
+        uniq, inv = np.unique(packed, return_inverse=True)
+        pairs = np.stack(unpack_label(uniq), axis=1)
+        self._model_truth = np.array([key_to_truth.get((int(c), int(i)), -1) for c, i in pairs], np.int32)[
             np.asarray(inv, np.int64).ravel()]
         """(M,) each model point's leaf in the true cloud's numbering (-1: none there): worked out once, not
         per frame (a 848 x 480 frame's np.unique over its matched keys took about 60 ms)."""

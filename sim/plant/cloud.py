@@ -49,13 +49,13 @@ PLANT_CLASSES = (LEAF, STEM, BERRY, FLOWER, CROWN, EMERGENT_LEAF)
 SCENE_CLASSES = (OTHER,)
 
 
-def _pack_label(class_ids: np.ndarray, instance_ids: np.ndarray) -> np.ndarray:
+def pack_label(class_ids: np.ndarray, instance_ids: np.ndarray) -> np.ndarray:
     """(N,) int64 that sorts like the pair (class, instance); instance may be negative."""
     return class_ids.astype(np.int64) * (1 << 33) + (instance_ids.astype(np.int64) + (1 << 31))
 
 
-def _unpack_label(packed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Inverse of :func:`_pack_label`: (class (N,) int64, instance (N,) int64)."""
+def unpack_label(packed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Inverse of :func:`pack_label`: (class (N,) int64, instance (N,) int64)."""
     return packed >> 33, (packed & ((1 << 33) - 1)) - (1 << 31)
 
 
@@ -135,9 +135,9 @@ class PlantCloud:
         set_(self, "class_ids", _frozen(self.class_ids, np.int16))
         set_(self, "instance_ids", _frozen(self.instance_ids, np.int32))
         is_leaf = np.isin(self.class_ids, LEAF_CLASSES)
-        packed = _pack_label(self.class_ids[is_leaf], self.instance_ids[is_leaf])
+        packed = pack_label(self.class_ids[is_leaf], self.instance_ids[is_leaf])
         uniq, inverse = np.unique(packed, return_inverse=True)  # 1-D unique: a plain sort
-        keys = np.stack(_unpack_label(uniq), axis=1)
+        keys = np.stack(unpack_label(uniq), axis=1)
         leaf_index = np.full(n, -1, dtype=np.int32)
         leaf_index[is_leaf] = inverse.reshape(-1)
         set_(self, "leaf_index", _frozen(leaf_index, np.int32))
@@ -244,7 +244,7 @@ class PlantCloud:
         else:  # pragma: no cover - a cloud kilometres wide at micrometre voxels
             _, vox = np.unique(cell, axis=0, return_inverse=True)
         vox = vox.reshape(-1)
-        label = _pack_label(self.class_ids, self.instance_ids)
+        label = pack_label(self.class_ids, self.instance_ids)
         labels, label_rank = np.unique(label, return_inverse=True)
         # group identical (voxel, label) pairs, count them (packed the same way, same order as rows)
         pair_key = vox.astype(np.int64) * len(labels) + label_rank.reshape(-1)
@@ -264,7 +264,7 @@ class PlantCloud:
         pts = np.stack([np.bincount(slot[keep], self.points[keep, j], m) for j in range(3)], axis=1) / cnt[:, None]
         rgb = np.stack([np.bincount(slot[keep], self.rgb[keep, j].astype(np.float64), m) for j in range(3)], axis=1)
         rgb = np.round(rgb / cnt[:, None]).astype(np.uint8)
-        cls, inst = _unpack_label(pair_keys[winners, 1])
+        cls, inst = unpack_label(pair_keys[winners, 1])
         return PlantCloud(
             pts, rgb, cls.astype(np.int16), inst.astype(np.int32),
             name=self.name, source=self.source,
