@@ -30,7 +30,7 @@ from typing import Iterable, Iterator, Protocol
 from leafnbv.errors import LeafnbvError
 from leafnbv.scenarios.sweep.lifetime import pool_worker_init
 from leafnbv.scenarios.sweep.store import Outcome, finished_outcome, started_file
-from leafnbv.scenarios.sweep.worker import attempt_batch
+from leafnbv.scenarios.sweep.worker import attempt_batch, preload
 
 
 class ExecutorError(LeafnbvError, RuntimeError):
@@ -116,6 +116,7 @@ class ProcessPool:
     def run(self, batches):
         todo = dict(enumerate(batches))
         yielded: set[str] = set()
+        preload({cfg["kind"] for b in todo.values() for _, cfg in b})  # forked workers inherit the imports
         while todo:
             pool = self._start(self.workers)
             futures = {pool.submit(attempt_batch, b, self.out): k for k, b in todo.items()}

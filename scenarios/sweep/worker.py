@@ -35,6 +35,20 @@ def _prepared(key: str):
     return prepare_plant(k.pop("plant"), parse_offline(k, "<sweep run>"))
 
 
+def preload(kinds) -> None:
+    """Import what :func:`execute_run` imports for runs of ``kinds`` ("offline", "mission"), and Open3D, which
+    both use: a pool's driver calls this before it forks its workers, which then inherit the modules instead of
+    each importing them (every worker of a pool, and again in every pool rebuilt after a lost worker)."""
+    if "offline" in kinds:
+        import leafnbv.scenarios.config.offline  # noqa: F401
+        import leafnbv.scenarios.offline.runner  # noqa: F401
+    if "mission" in kinds:
+        import leafnbv.scenarios.config.mission  # noqa: F401
+        import leafnbv.scenarios.mission.run  # noqa: F401
+    if kinds:
+        import open3d  # noqa: F401
+
+
 def execute_run(config: dict, folder: Path) -> dict:
     """Compute one run from its config; returns its result (the offline row or the mission summary)."""
     if config["kind"] == "offline":
