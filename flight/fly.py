@@ -138,7 +138,8 @@ def fly(world, vehicle, legs: list[Leg], controller: Controller, params: FlyPara
 
     ``on_step(t, state) -> bool``, if given, is called after every physics step with the time (s) and the
     body's state; returning False stops the flight with status ``STOPPED`` (a MAVLink vehicle paces real
-    time, sends telemetry and reads its link there).
+    time, sends telemetry and reads its link there).  That state is also the next step's (nothing moves the
+    body in between) and its arrays go into the log: ``on_step`` must not move the body or write to them.
     """
     pb, c = world.pb, world.client
     dt = world.params.timestep

@@ -226,9 +226,11 @@ class QuadrotorBody:
     def apply(self, w_cmd: np.ndarray, rot_body_to_world: np.ndarray, velocity: np.ndarray, dt: float) -> None:
         """Advance the motors and the wind one step and apply rotor and drag forces for the next physics step.
 
-        In Python floats where numpy would do the same IEEE operations in the same order (called every physics
-        step); the two products that numpy hands to BLAS (the mixer, and the body-to-world rotation of the
-        torque, whose kernels may fuse multiply-adds) stay numpy's, so every bit is as it was.
+        In Python floats where numpy does the same IEEE operations in the same order (called every physics
+        step); the two products whose BLAS kernel fuses multiply-adds on this machine's OpenBLAS (the mixer, and
+        the body-to-world rotation of the torque) stay numpy's.  The values are numpy's, but for the sign of a
+        zero (the drag of a body at rest may be -0.0 where it was +0.0), and checked against one OpenBLAS
+        kernel only (Haswell's transposed dgemv): a host whose OpenBLAS picks another may differ in last bits.
         """
         pb, c = self.world.pb, self.world.client
         w = _lag_floats(self.w.tolist(), np.asarray(w_cmd, float).tolist(), dt, self.p)

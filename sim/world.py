@@ -77,7 +77,8 @@ class PlantBodies:
 
 
 _COLLISION_SEQUENCES: dict = {}
-"""mesh digest -> (vertex tuples, index tuple) handed to pybullet, for at most _COLLISION_VERTICES vertices."""
+"""(mesh digest, shapes) -> (vertex tuples, index tuple) handed to pybullet, least recently used first, for at
+most _COLLISION_VERTICES vertices."""
 _COLLISION_VERTICES = 400_000
 
 
@@ -87,21 +88,28 @@ def _collision_sequences(v: np.ndarray, f: np.ndarray, key: str | None) -> tuple
     Tuples, not lists: pybullet 3.2.7 keeps a reference to every vertex it is handed (never released, 1,000
     vertices leave 1,000 objects behind).  A tuple of floats is no work for the garbage collector, a list is:
     with lists, a test worker ended holding ~860,000 of them, each scanned by every full collection.  The memory
-    itself leaks (about 140 bytes a vertex; see test_world_surfaces), so a mesh with a ``key`` (its digest)
-    keeps its tuples here and every later world of the same plant hands pybullet the same objects: nothing
-    more leaks, and nothing is converted again (about 50 ms a world of the bundled plant).  Holding them
-    costs nothing pybullet does not already hold; past ``_COLLISION_VERTICES`` the oldest are let go.
+    itself leaks (about 270 bytes a vertex with the index tuples; see test_world_surfaces), so a mesh with a
+    ``key`` (its digest) keeps its tuples here and every later world of the same plant hands pybullet the same
+    objects: nothing more leaks, and nothing is converted again (about 50 ms a world of the bundled plant).
+    What is held here pybullet holds already; past ``_COLLISION_VERTICES`` (about 110 MB) the least recently
+    used are let go.
     """
-    hit = _COLLISION_SEQUENCES.get(key) if key is not None else None
+    if key is None:
+        return _as_sequences(v, f)
+    k = (key, np.shape(v), np.shape(f))
+    hit = _COLLISION_SEQUENCES.pop(k, None)  # popped and put back: now the most recently used
     if hit is None:
-        hit = (tuple(map(tuple, np.asarray(v, float).reshape(-1, 3).tolist())),
-               tuple(np.asarray(f, np.int64).ravel().tolist()))
-        if key is not None:
-            _COLLISION_SEQUENCES[key] = hit
-            held = sum(len(vs) for vs, _ in _COLLISION_SEQUENCES.values())
-            while held > _COLLISION_VERTICES and len(_COLLISION_SEQUENCES) > 1:
-                held -= len(_COLLISION_SEQUENCES.pop(next(iter(_COLLISION_SEQUENCES)))[0])
+        hit = _as_sequences(v, f)
+    _COLLISION_SEQUENCES[k] = hit
+    held = sum(len(vs) for vs, _ in _COLLISION_SEQUENCES.values())
+    while held > _COLLISION_VERTICES and len(_COLLISION_SEQUENCES) > 1:
+        held -= len(_COLLISION_SEQUENCES.pop(next(iter(_COLLISION_SEQUENCES)))[0])
     return hit
+
+
+def _as_sequences(v: np.ndarray, f: np.ndarray) -> tuple[tuple, tuple]:
+    return (tuple(map(tuple, np.asarray(v, float).reshape(-1, 3).tolist())),
+            tuple(np.asarray(f, np.int64).ravel().tolist()))
 
 
 _SCENE_BLOBS: dict = {}
@@ -165,7 +173,8 @@ class SimWorld:
         self.ground_uid = pb.createMultiBody(0, col, vis, basePosition=[0, 0, z - 0.0005], physicsClientId=c)
         return self.ground_uid
 
-    def add_mesh_body(self, obj_path: Path, rgba=(0.3, 0.6, 0.2, 1.0), collision=None, collision_key: str | None = None) -> int:
+    def add_mesh_body(self, obj_path: Path, rgba=(0.3, 0.6, 0.2, 1.0), collision=None,
+                      collision_key: str | None = None) -> int:
         """A static body from an OBJ file (world coordinates), concave collision; returns its uid.
 
         ``collision``: ``(vertices (V, 3) m world, triangles (T, 3))`` to collide with instead of the file's

@@ -257,6 +257,7 @@ def plain(obj) -> dict:
 
     The values of ``json.loads(json.dumps(dataclasses.asdict(obj)))``, without ``asdict``'s deep copy of every
     leaf (the JSON round trip copies anyway): a sweep of 2,268 missions spent most of its 4 s loading there.
+    Unlike ``asdict`` it also takes a plain dict or list, and never calls a value's ``__deepcopy__``.
     """
     import json
 

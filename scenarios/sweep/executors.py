@@ -116,7 +116,7 @@ class ProcessPool:
     def run(self, batches):
         todo = dict(enumerate(batches))
         yielded: set[str] = set()
-        preload({cfg["kind"] for b in todo.values() for _, cfg in b})  # forked workers inherit the imports
+        preload({cfg.get("kind") for b in todo.values() for _, cfg in b})  # forked workers inherit the imports
         while todo:
             pool = self._start(self.workers)
             futures = {pool.submit(attempt_batch, b, self.out): k for k, b in todo.items()}

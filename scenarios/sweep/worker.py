@@ -37,8 +37,10 @@ def _prepared(key: str):
 
 def preload(kinds) -> None:
     """Import what :func:`execute_run` imports for runs of ``kinds`` ("offline", "mission"), and Open3D, which
-    both use: a pool's driver calls this before it forks its workers, which then inherit the modules instead of
-    each importing them (every worker of a pool, and again in every pool rebuilt after a lost worker)."""
+    their meshing and reconstruction import when they run: a pool's driver calls this before it forks its
+    workers, which then inherit the modules instead of each importing them (every worker of a pool, and again
+    in every pool rebuilt after a lost worker; with the fork start method, Linux's default before Python 3.14).
+    An Open3D that cannot be imported is left for the runs to report, each as its own failure."""
     if "offline" in kinds:
         import leafnbv.scenarios.config.offline  # noqa: F401
         import leafnbv.scenarios.offline.runner  # noqa: F401
@@ -46,7 +48,10 @@ def preload(kinds) -> None:
         import leafnbv.scenarios.config.mission  # noqa: F401
         import leafnbv.scenarios.mission.run  # noqa: F401
     if kinds:
-        import open3d  # noqa: F401
+        try:
+            import open3d  # noqa: F401
+        except (ImportError, OSError):  # e.g. libusb missing: the runs say so, with the hint
+            pass
 
 
 def execute_run(config: dict, folder: Path) -> dict:

@@ -113,11 +113,15 @@ def mesh_leaves(leaves: list[np.ndarray], params: MeshParams = MeshParams(), cac
         from concurrent.futures import ProcessPoolExecutor
         from concurrent.futures.process import BrokenProcessPool
 
-        # a fresh server process to fork workers from: this one may hold pybullet and Open3D's thread pools.  The
-        # server imports this module and Open3D once, before it forks any worker: each worker imported them itself
-        # (about 1.5 CPU-s a worker, 2 workers a pool; a preload that fails is skipped, and the worker imports).
+        # a server process to fork workers from, not this one: it may hold pybullet and Open3D's thread pools.
+        # The server imports this module (numpy, scipy: their BLAS threads) and Open3D once, before it forks any
+        # worker; each worker imported them itself (about 1.5 CPU-s a worker, 2 workers a pool).  Open3D only
+        # once this process has imported it: an import that fails other than with ImportError (a missing
+        # libusb) would end the server, not report.  The preload list is the process's, for every forkserver.
+        import sys
+
         ctx = mp.get_context("forkserver")
-        ctx.set_forkserver_preload([__name__, "open3d"])
+        ctx.set_forkserver_preload([__name__] + (["open3d"] if "open3d" in sys.modules else []))
         try:
             with _workers_skip_main(), ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
                 for k, mesh in zip(missing, pool.map(_mesh_into_cache, [(leaves[k], params, paths[k])

@@ -76,7 +76,7 @@ def test_loading_a_world_leaves_the_garbage_collector_nothing_per_vertex(plant, 
 
 
 def test_a_second_world_of_the_same_plant_leaks_no_vertex_memory(plant, tmp_path):
-    """pybullet never releases the vertex objects a collision shape is handed (about 140 bytes a vertex): a
+    """pybullet never releases the vertex objects a collision shape is handed (about 270 bytes a vertex): a
     world of the same plant again hands it the same objects, so a process flying many episodes on one plant
     does not grow by a plant's vertices every world (measured: ~20 MB a world of the bundled plant before)."""
     import gc
@@ -91,8 +91,10 @@ def test_a_second_world_of_the_same_plant_leaks_no_vertex_memory(plant, tmp_path
         with SimWorld() as w:
             w.load_plant(plant, cache_dir=tmp_path)
             n_vertices = sum(len(m.vertices) for m in w.plant.leaf_meshes)
+        del w  # its body map and meshes (a file's plant reads its leaf meshes anew) are not what is measured
         gc.collect()
         grown = tracemalloc.get_traced_memory()[0] - before
     finally:
         tracemalloc.stop()
-    assert n_vertices > 2000 and grown < 10 * n_vertices, (grown, n_vertices)  # bytes: not 140 a vertex
+    # bytes, against the leaf vertices alone (the organs and the pot add as many again): a leak is ~270 a vertex
+    assert n_vertices > 2000 and grown < 10 * n_vertices, (grown, n_vertices)
