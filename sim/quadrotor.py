@@ -235,9 +235,7 @@ class QuadrotorBody:
         pb, c = self.world.pb, self.world.client
         w = _lag_floats(self.w.tolist(), np.asarray(w_cmd, float).tolist(), dt, self.p)
         self.w = np.array(w)
-        k_f = self.p.k_f
-        wrench = self._mix @ np.array([k_f * (wi * wi) for wi in w])  # k_f w^2, as numpy's k_f * w**2
-        thrust, torque_b = float(wrench[0]), wrench[1:]
+        thrust, torque_b = rotor_wrench(self.w, self.p, self._mix)
         self.air_velocity = self.air.step(dt) if not self.wind.calm else self.air_velocity
         # body-frame force: thrust along z plus drag on the velocity relative to the air; R^T x written out is
         # numpy's own order for the transposed product (a sum of three products, left to right)

@@ -97,10 +97,11 @@ def _collision_sequences(v: np.ndarray, f: np.ndarray, key: str | None) -> tuple
     if key is None:
         return _as_sequences(v, f)
     k = (key, np.shape(v), np.shape(f))
-    hit = _COLLISION_SEQUENCES.pop(k, None)  # popped and put back: now the most recently used
-    if hit is None:
-        hit = _as_sequences(v, f)
-    _COLLISION_SEQUENCES[k] = hit
+    hit = _COLLISION_SEQUENCES.pop(k, None)
+    if hit is not None:
+        _COLLISION_SEQUENCES[k] = hit  # put back: now the most recently used (what is held is unchanged)
+        return hit
+    hit = _COLLISION_SEQUENCES[k] = _as_sequences(v, f)
     held = sum(len(vs) for vs, _ in _COLLISION_SEQUENCES.values())
     while held > _COLLISION_VERTICES and len(_COLLISION_SEQUENCES) > 1:
         held -= len(_COLLISION_SEQUENCES.pop(next(iter(_COLLISION_SEQUENCES)))[0])
