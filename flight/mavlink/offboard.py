@@ -250,12 +250,13 @@ class Offboard:
 
         v.body.set_gimbal(leg.pitch)
         log = fly(v.world, v.body, [leg], v.ctl, v.fly_params, t0=v.t, on_step=on_step)
-        self.flying = False
         self.held = np.array(leg.samples[-1].p, float) if log.status.value == "OK" else None
         self.leg = None
         v.flown += log.flown_length
         v.flight_seconds += log.duration
         v.path.append(log.position)
+        # last: a ground station's thread that sees the flight over must also see its length, time and path
+        self.flying = False
         if log.status == FlightStatus.OK:
             return "ok"
         if log.status == FlightStatus.STOPPED:

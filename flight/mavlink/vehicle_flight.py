@@ -125,10 +125,10 @@ class Pilot:
             return "failed"
         self.phase, v.landed = phase, False
         log = fly(v.world, v.body, [leg], v.ctl, v.fly_params, t0=v.t, on_step=self._on_step)
-        self.phase = None
         v.flown += log.flown_length
         v.flight_seconds += log.duration
         v.path.append(log.position)
+        self.phase = None  # last: a thread that sees the leg over also sees its length, time and path
         if log.status == OK:
             return "ok"
         if log.status == FlightStatus.STOPPED:

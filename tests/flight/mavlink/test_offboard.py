@@ -88,6 +88,20 @@ def _keep_alive(r, p):
                                                  0, 0, 0, 0, 0, 0, float(np.pi / 2), 0)
 
 
+def _record_when_flying_ends(v):
+    """Records ``(flight_seconds, len(path), paths before)`` the moment ``v.offboard.flying`` turns False."""
+    seen, paths = [], len(v.path)
+
+    class Watched(type(v.offboard)):
+        def __setattr__(self, name, value):
+            if name == "flying" and value is False and self.flights:
+                seen.append((v.flight_seconds, len(v.path), paths))
+            super().__setattr__(name, value)
+
+    v.offboard.__class__ = Watched
+    return seen
+
+
 def test_px4_offboard_needs_a_stream_then_follows_the_streamed_reference_and_fails_safe_when_it_stops(rig):
     r = rig(flavour="px4")
     r.link.arm()
@@ -101,8 +115,11 @@ def test_px4_offboard_needs_a_stream_then_follows_the_streamed_reference_and_fai
     assert r.v.mode.name == "OFFBOARD" and r.v.offboard.flights == 0  # keep-alives at the pad move nothing
     up = plan_leg(Waypoint(start, 0.0, 0.0), Waypoint(start + [0.2, 0.1, 0.3], 0.0, 0.0), Limits(0.5, 1.0, 4.0, 1.0))
     before = r.v.flight_seconds
+    seen = _record_when_flying_ends(r.v)
     _stream_leg(r, up)
     r.wait(lambda: r.v.offboard.flights == 1 and not r.v.offboard.flying, what="the streamed leg flown")
+    # the ground station's thread may look the moment ``flying`` clears: the leg's time and path are in by then
+    assert seen and seen[0][0] > before and seen[0][1] == seen[0][2] + 1
     assert up.duration < r.v.flight_seconds - before < up.duration + 2.0  # the stream's timing, then settling
     path = np.vstack(r.v.path[-1:])
     ref = np.array([up.at(t)[0] for t in np.linspace(0, up.duration, 200)])
