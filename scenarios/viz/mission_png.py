@@ -33,7 +33,7 @@ def _sample(n: int, k: int = 25000) -> np.ndarray:
 
 
 def _plant_layers(rec):
-    """(points, colour) layers of the plant and scenery, back to front."""
+    """(points, colour) layers of the plant and scenery, back to front; a colour is a name or (n, 4) RGBA rows."""
     model = rec.seen.planner_cloud
     leaf = model.leaf_index >= 0
     obs = np.zeros(len(model), bool)
@@ -47,7 +47,11 @@ def _plant_layers(rec):
             layers.append((p[_sample(len(p), 6000)], col))
     sub = _sample(len(model))
     layers.append((model.points[sub[~leaf[sub]]], NOT_LEAF))
-    pts, cols = model.points[sub[leaf[sub]]], np.where(obs[sub[leaf[sub]]], OBSERVED, MISSED)
+    # one RGBA row per point, not a colour name: matplotlib would parse 25,000 strings at every draw
+    from matplotlib.colors import to_rgba_array
+
+    rgba = to_rgba_array([MISSED, OBSERVED])
+    pts, cols = model.points[sub[leaf[sub]]], rgba[obs[sub[leaf[sub]]].astype(np.intp)]
     layers.append((pts, cols))
     return layers
 
