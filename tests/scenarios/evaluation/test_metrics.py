@@ -94,6 +94,22 @@ def test_f1_sensitivity_per_tolerance():
 
 
 # ------------------------------------------------------------ sampling
+def test_f1_asked_again_after_a_cloud_changed_in_place_scores_the_new_cloud():
+    """The nearest distances are kept for clouds asked again; an array edited in place is a new cloud."""
+    rng = np.random.default_rng(3)
+    g = rng.random((400, 3)) * 0.1
+    r = g[:200] + [0.0015, 0.0, 0.0]  # each within 1.5 mm of its own point of g
+    first = f1_sensitivity(r, g, (0.001, 0.002))
+    assert first == f1_sensitivity(r, g, (0.001, 0.002))  # asked again: the same
+    assert first[0.002].precision == 1.0
+    r += 0.5  # the same array object, now far from g
+    moved = f1_sensitivity(r, g, (0.001, 0.002))
+    assert moved[0.002].precision == 0.0 and moved[0.002].recall == 0.0
+    r -= 0.5
+    again = f1_sensitivity(r, g, (0.001, 0.002))
+    assert again[0.002].precision == pytest.approx(1.0)
+
+
 def test_sampler_points_lie_on_their_triangle_and_follow_area():
     v = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [3, 0, 1], [0, 1, 1]])
     tri = np.array([[0, 1, 2], [3, 4, 5]])  # areas 0.5 (z = 0) and 1.5 (z = 1)
