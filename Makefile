@@ -15,8 +15,9 @@ demo: $(STAMP)
 
 # The suite on every core and one more (pytest-xdist; JOBS=0 runs it in this one process), the 25 slowest tests listed at the end.
 # One worker more than the machine has cores: many tests wait on sockets, subprocesses and a vehicle's clock
-# (657 tests with 3 workers on 2 cores, on 2026-12-25: 2 min 45 s - 3 min 55 s over thirteen runs, six under 3 min,
-# 290-390 CPU-s; the morning's tree took 3 min 15 s - 3 min 50 s in runs alternating with it.  4 workers
+# (658 tests with 3 workers on 2 cores, on 2026-12-25: 2 min 50 s - 3 min 12 s over seven runs, three under 3 min,
+# 320-355 CPU-s.  OMP_NUM_THREADS=1 (Open3D's and OpenBLAS's threads off) took 3 min 47 s against 3 min 11 s
+# beside it: their threads fill the cores while a worker waits.  4 workers
 # measured the same as 3 within the host's noise (3 min 4-21 s against 3 min 2-14 s, on an earlier tree); on
 # an older tree, 2 workers were 31 % slower.)
 JOBS ?= $(shell echo $$(( $$(nproc 2>/dev/null || echo 1) + 1 )))
