@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import threading
 from collections import OrderedDict
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -112,6 +113,7 @@ def f1_sensitivity(reconstruction, reference, tolerances=DEFAULT_TOLERANCES) -> 
 _NEAREST: OrderedDict[tuple[bytes, bytes], tuple[np.ndarray, np.ndarray]] = OrderedDict()
 """The last few :func:`_both_ways` results, keyed by the two clouds' contents (least recently used first)."""
 _NEAREST_KEEP = 4
+_NEAREST_LOCK = threading.Lock()
 
 
 def _both_ways(r: np.ndarray, g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -120,22 +122,25 @@ def _both_ways(r: np.ndarray, g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     reconstruction against the reference for the summary and twice more for the recording: ~0.2 s each at
     the demo's size); the key is a digest of the contents, so a changed array is never served old distances."""
     key = (_digest(r), _digest(g))
-    hit = _NEAREST.get(key)
-    if hit is not None:
-        _NEAREST.move_to_end(key)
-        return hit[0].copy(), hit[1].copy()
+    with _NEAREST_LOCK:  # a Dask worker runs tasks in several threads of one process
+        hit = _NEAREST.get(key)
+        if hit is not None:
+            _NEAREST.move_to_end(key)
+            return hit[0].copy(), hit[1].copy()
     d_r = cKDTree(g).query(r, k=1)[0]
     d_g = cKDTree(r).query(g, k=1)[0]
-    _NEAREST[key] = (d_r.copy(), d_g.copy())
-    while len(_NEAREST) > _NEAREST_KEEP:
-        _NEAREST.popitem(last=False)
+    with _NEAREST_LOCK:
+        _NEAREST[key] = (d_r.copy(), d_g.copy())
+        while len(_NEAREST) > _NEAREST_KEEP:
+            _NEAREST.popitem(last=False)
     return d_r, d_g
 
 
 def _digest(a: np.ndarray) -> bytes:
-    """SHA-1 of a C-contiguous float64 (N, 3) array's shape and bytes (~7 ms for 300,000 points)."""
+    """SHA-1 of an array's shape and float64 values (~7 ms for 300,000 points); a C-contiguous float64 array
+    is hashed in place, any other is copied to one first."""
     h = hashlib.sha1(repr(a.shape).encode())
-    h.update(np.ascontiguousarray(a, np.float64))  # the buffer itself, not a copy of it
+    h.update(np.ascontiguousarray(a, np.float64))
     return h.digest()
 
 

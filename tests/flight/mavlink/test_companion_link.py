@@ -19,16 +19,33 @@ mav = mavutil.mavlink
 NAN = float("nan")
 
 
+def _record_when_phase_clears(v):
+    """Records ``(len(path), flight_seconds)`` each time a flight phase of ``v.pilot`` turns None."""
+    seen = []
+
+    class Watched(type(v.pilot)):
+        def __setattr__(self, name, value):
+            if name == "phase" and value is None and getattr(self, "phase", None) is not None:
+                seen.append((len(v.path), v.flight_seconds))
+            super().__setattr__(name, value)
+
+    v.pilot.__class__ = Watched
+    return seen
+
+
 def test_ardupilot_refuses_a_second_take_off_in_flight_and_flies_the_first_once(rig):
     r = rig(speed=1.0)  # paced: the climb takes its vehicle seconds of wall time, so the repeat comes mid-climb
     r.link.set_mode("GUIDED")
     r.link.arm()
+    seen = _record_when_phase_clears(r.v)
     r.link.command(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, NAN, 0, 0, 0.3)
     r.wait(lambda: not r.v.landed and r.position()[2] > 0.1, what="climbing")
     with pytest.raises(MavlinkRejected, match="FAILED"):  # ArduCopter: "can't takeoff again!"
         r.link.command(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, NAN, 0, 0, 0.3)
     r.wait(lambda: r.v.pilot.phase is None and abs(r.position()[2] - 0.3) < 0.01, what="the climb's end")
     assert len(r.v.path) == 1  # one take-off leg, never restarted from mid-air
+    # this thread may look the moment the phase clears: the leg's path and time are in by then
+    assert seen and seen[0][0] == 1 and seen[0][1] > 0.0
     assert any("already flying" in t for _, t in r.v.statustexts)
 
 
