@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from leafnbv.cells import point_cell_codes
+from leafnbv.open3d_threads import one_thread
 from leafnbv.scenarios.evaluation.metrics import check_points, f1_sensitivity
 
 HEADLINE_TOLERANCE = 0.005
@@ -62,11 +63,12 @@ def align_to(source: np.ndarray, target: np.ndarray, stages=ALIGN_STAGES) -> np.
     src.points = o3d.utility.Vector3dVector(np.asarray(source, np.float64))
     dst.points = o3d.utility.Vector3dVector(np.asarray(target, np.float64))
     t = np.eye(4)
-    for d in stages:
-        res = reg.registration_icp(src, dst, d, t, reg.TransformationEstimationPointToPoint(),
-                                   reg.ICPConvergenceCriteria(max_iteration=30))
-        if len(res.correspondence_set) >= 3:
-            t = np.asarray(res.transformation)
+    with one_thread():  # Open3D's reductions repeat their bits only on one thread
+        for d in stages:
+            res = reg.registration_icp(src, dst, d, t, reg.TransformationEstimationPointToPoint(),
+                                       reg.ICPConvergenceCriteria(max_iteration=30))
+            if len(res.correspondence_set) >= 3:
+                t = np.asarray(res.transformation)
     return t
 
 

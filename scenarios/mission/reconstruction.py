@@ -35,6 +35,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from leafnbv.cells import point_cell_codes
+from leafnbv.open3d_threads import one_thread
 from leafnbv.sim.camera import DepthFrame, NoiseModel
 from leafnbv.sim.plant.cloud import pack_label, unpack_label
 from leafnbv.sim.state_estimate import EstimateModel, pose_error
@@ -170,7 +171,8 @@ class FlownReconstruction:
         self.frames.append(f)
         if self.registration and self.estimate.kind != "truth":
             t = time.perf_counter()
-            self._register(f)
+            with one_thread():  # Open3D's reductions repeat their bits only on one thread
+                self._register(f)
             self.seconds["registration"] += time.perf_counter() - t
         t = time.perf_counter()
         world = self.world_points(f)

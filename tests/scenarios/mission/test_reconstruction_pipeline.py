@@ -138,3 +138,21 @@ def test_registration_keeps_fits_between_noisy_frames():
     assert pipe.icp_edges["kept"] > pipe.icp_edges["tried"] // 2
     # relative to the first frame the drift averages 7.4 mm; the gate on the prior alone left 4.4 mm, now 2.6 mm
     assert np.mean(rel[:, 1]) < 0.45 * np.mean(rel[:, 0])
+
+
+def test_the_same_frames_register_to_the_same_bits():
+    """Open3D's ICP sums in parallel on TBB, split differently from call to call: on two threads the registered
+    poses of the same frames differed in their last bits from run to run.  leafnbv registers on one thread
+    (leafnbv.open3d_threads); afterwards Open3D's thread limit is what it was."""
+    import open3d as o3d
+
+    from leafnbv.open3d_threads import one_thread
+
+    before = o3d.utility.get_max_threads()
+    runs = [_drifted_vio(NoiseModel())[0] for _ in range(3)]
+    poses = {b"".join(f.pose.tobytes() for f in p.frames) for p in runs}
+    assert len(poses) == 1 and len(runs[0].frames) == len(POSES)
+    assert o3d.utility.get_max_threads() == before
+    with one_thread(), one_thread():  # nested blocks: the limit holds until the outer one closes
+        assert o3d.utility.get_max_threads() == 1
+    assert o3d.utility.get_max_threads() == before

@@ -1,0 +1,42 @@
+"""Open3D's registration on one thread, so that the same inputs give the same bits.
+
+Open3D 0.20 runs ICP's and the information matrix's sums as parallel reductions on oneAPI TBB, whose split of
+the work between threads changes from call to call: the same two clouds registered eight times on this 2-core
+machine gave eight different transforms in their last bits (four of eight with two threads set explicitly, one
+of eight with ``set_max_threads(1)`` or on one core).  A mission's registered poses, its fused reconstruction
+and the aligned F1's transform then differed between runs of the same scenario and seed (by ~1e-11 relative;
+the views and every F1 were the same).  ``OMP_NUM_THREADS`` does not reach TBB: Open3D's own
+``open3d.utility.set_max_threads`` does.
+
+On the demo, one thread cost nothing measurable (warm runs 12.7-13.7 s against 12.9-14.0 s with Open3D's
+default): the registered frames hold a few thousand points, too few for a second thread to pay for itself.
+"""
+
+from __future__ import annotations
+
+import threading
+from contextlib import contextmanager
+
+_LOCK = threading.Lock()
+_DEPTH = [0, 0]
+"""[blocks open, Open3D's limit before the first of them]."""
+
+
+@contextmanager
+def one_thread():
+    """Inside: Open3D uses one CPU thread (a process-wide limit, so threads of one process share the block);
+    on leaving the last open block, the limit is what it was before the first."""
+    import open3d as o3d
+
+    with _LOCK:
+        if _DEPTH[0] == 0:
+            _DEPTH[1] = o3d.utility.get_max_threads()
+            o3d.utility.set_max_threads(1)
+        _DEPTH[0] += 1
+    try:
+        yield
+    finally:
+        with _LOCK:
+            _DEPTH[0] -= 1
+            if _DEPTH[0] == 0:
+                o3d.utility.set_max_threads(_DEPTH[1])
