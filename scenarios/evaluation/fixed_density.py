@@ -21,7 +21,6 @@ from __future__ import annotations
 import numpy as np
 
 from leafnbv.cells import point_cell_codes
-from leafnbv.open3d_threads import one_thread
 from leafnbv.scenarios.evaluation.metrics import check_points, f1_sensitivity
 
 HEADLINE_TOLERANCE = 0.005
@@ -29,6 +28,12 @@ HEADLINE_TOLERANCE = 0.005
 TOLERANCES = (0.002, 0.005)
 ALIGN_STAGES = (0.02, 0.008, 0.003)
 """Metres: ICP correspondence distances, coarse to fine (the VIO drift of a demo mission is ~2 cm)."""
+ALIGN_DECIMALS = 9
+"""Each stage's transform is rounded to this many decimals (nanometres, nanoradians).  Open3D sums ICP on TBB
+threads, split differently per call, so the last bits of a fit differ between runs; rounding makes a run's
+alignment repeat (unless a value lies within its jitter, ~1e-13, of a rounding boundary).  One thread
+(:func:`leafnbv.open3d_threads.one_thread`, which the flown pipeline's registration uses) repeats the bits
+exactly, but it took this alignment 2.13-2.19 s on the demo against 1.15-1.20 s on two threads."""
 HEADLINE = ("aligned fixed-density F1 at 5 mm: the reconstruction thinned to G's 1.5 mm spacing (duplicates do "
             "not count) and rigidly aligned to G (a global offset no onboard pipeline can see is not penalised); "
             "at the D405's depth noise a 2 mm tolerance measures the sensor, 5 mm the coverage")
@@ -63,12 +68,12 @@ def align_to(source: np.ndarray, target: np.ndarray, stages=ALIGN_STAGES) -> np.
     src.points = o3d.utility.Vector3dVector(np.asarray(source, np.float64))
     dst.points = o3d.utility.Vector3dVector(np.asarray(target, np.float64))
     t = np.eye(4)
-    with one_thread():  # Open3D's reductions repeat their bits only on one thread
-        for d in stages:
-            res = reg.registration_icp(src, dst, d, t, reg.TransformationEstimationPointToPoint(),
-                                       reg.ICPConvergenceCriteria(max_iteration=30))
-            if len(res.correspondence_set) >= 3:
-                t = np.asarray(res.transformation)
+    for d in stages:
+        res = reg.registration_icp(src, dst, d, t, reg.TransformationEstimationPointToPoint(),
+                                   reg.ICPConvergenceCriteria(max_iteration=30))
+        if len(res.correspondence_set) >= 3:
+            t = np.round(np.asarray(res.transformation), ALIGN_DECIMALS)
+            t[3] = (0.0, 0.0, 0.0, 1.0)
     return t
 
 
