@@ -5,9 +5,10 @@ the work between threads changes from call to call: the same two clouds register
 machine gave eight different transforms in their last bits (four of eight with two threads set explicitly, one
 of eight with ``set_max_threads(1)`` or on one core).  A mission's registered poses, its fused reconstruction
 and the aligned F1's transform then differed between runs of the same scenario and seed (by ~1e-11 relative;
-the views and every F1 were the same).  The flown pipeline's registration and the scan-to-scan registration
-run in :func:`one_thread`; the aligned F1's ICP, which two threads run in half the time, rounds its transform
-instead (``scenarios/evaluation/fixed_density.py``).  ``OMP_NUM_THREADS`` does not reach TBB: Open3D's own
+the views and every F1 were the same).  The flown pipeline's registration runs in :func:`one_thread`; the aligned
+F1's ICP, which two threads run in half the time, rounds its transform instead
+(``scenarios/evaluation/fixed_density.py``), as the scan-to-scan registration already did
+(``sim/plant/registration.py``).  ``OMP_NUM_THREADS`` does not reach TBB: Open3D's own
 ``open3d.utility.set_max_threads`` does.
 
 On the demo the pipeline's registration took the same on one thread as on two (0.90-0.99 s against

@@ -16,10 +16,7 @@ Everything is metres and the world frame (ENU, z up) inside.
 
 from __future__ import annotations
 
-import hashlib
 import math
-import threading
-from collections import OrderedDict
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -27,6 +24,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from leafnbv.errors import LeafnbvError
+from leafnbv.scenarios.evaluation.nearest import both_ways
 from leafnbv.sim.plant.mesh_cache import mesh_leaf_cached
 from leafnbv.sim.plant.meshing import MeshParams, points_to_mesh_distance
 from leafnbv.sim.plant.organs import sample_triangles
@@ -100,7 +98,7 @@ def f1_sensitivity(reconstruction, reference, tolerances=DEFAULT_TOLERANCES) -> 
             raise MetricsInputError(f"tolerance: must be a positive distance in metres, got {tolerance!r}")
     if len(r) == 0:
         return {float(t): F1Result(0.0, 0.0, 0.0, float(t), 0, len(g)) for t in tolerances}
-    d_r, d_g = _both_ways(r, g)
+    d_r, d_g = both_ways(r, g)
     out = {}
     for t in tolerances:
         p = float(np.count_nonzero(d_r < t)) / len(r)
@@ -108,40 +106,6 @@ def f1_sensitivity(reconstruction, reference, tolerances=DEFAULT_TOLERANCES) -> 
         f = 2.0 * p * q / (p + q) if p + q > 0 else 0.0
         out[float(t)] = F1Result(p, q, f, float(t), len(r), len(g))
     return out
-
-
-_NEAREST: OrderedDict[tuple[bytes, bytes], tuple[np.ndarray, np.ndarray]] = OrderedDict()
-"""The last few :func:`_both_ways` results, keyed by the two clouds' contents (least recently used first)."""
-_NEAREST_KEEP = 4
-_NEAREST_LOCK = threading.Lock()
-
-
-def _both_ways(r: np.ndarray, g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Nearest-neighbour distances (metres) of each of ``r`` (R, 3) to ``g`` (G, 3), and of each of ``g`` to
-    ``r``: ``(R,)``, ``(G,)`` float64.  Kept for the same two clouds asked again (a mission's end scores its
-    reconstruction against the reference for the summary and twice more for the recording: ~0.2 s each at
-    the demo's size); the key is a digest of the contents, so a changed array is never served old distances."""
-    key = (_digest(r), _digest(g))
-    with _NEAREST_LOCK:  # a Dask worker runs tasks in several threads of one process
-        hit = _NEAREST.get(key)
-        if hit is not None:
-            _NEAREST.move_to_end(key)
-            return hit[0].copy(), hit[1].copy()
-    d_r = cKDTree(g).query(r, k=1)[0]
-    d_g = cKDTree(r).query(g, k=1)[0]
-    with _NEAREST_LOCK:
-        _NEAREST[key] = (d_r.copy(), d_g.copy())
-        while len(_NEAREST) > _NEAREST_KEEP:
-            _NEAREST.popitem(last=False)
-    return d_r, d_g
-
-
-def _digest(a: np.ndarray) -> bytes:
-    """SHA-1 of an array's shape and float64 values (~7 ms for 300,000 points); a C-contiguous float64 array
-    is hashed in place, any other is copied to one first."""
-    h = hashlib.sha1(repr(a.shape).encode())
-    h.update(np.ascontiguousarray(a, np.float64))
-    return h.digest()
 
 
 # ------------------------------------------------------- surface sampling

@@ -24,7 +24,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from leafnbv.open3d_threads import one_thread
 from leafnbv.sim.plant.cloud import BACKGROUND, PlantCloud
 
 LEVELS = ((0.008, 0.05), (0.004, 0.02), (0.002, 0.008))
@@ -90,10 +89,9 @@ def _icp(sources, targets, init: np.ndarray):
     crit = reg.ICPConvergenceCriteria(relative_fitness=1e-7, relative_rmse=1e-7, max_iteration=60)
     t = init
     result = None
-    with one_thread():  # Open3D's reductions repeat their bits only on one thread
-        for src, tgt, (_, dist) in zip(sources, targets, LEVELS):
-            result = reg.registration_icp(src, tgt, dist, t, est, crit)
-            t = np.asarray(result.transformation)
+    for src, tgt, (_, dist) in zip(sources, targets, LEVELS):
+        result = reg.registration_icp(src, tgt, dist, t, est, crit)
+        t = np.asarray(result.transformation)
     return t, result
 
 
