@@ -18,24 +18,37 @@ thread to pay for itself.
 
 from __future__ import annotations
 
+import os
 import threading
 from contextlib import contextmanager
 
 _LOCK = threading.Lock()
 _DEPTH = [0, 0]
-"""[blocks open, Open3D's limit before the first of them]."""
+"""[blocks open, the limit to put back when the last closes (0: Open3D's automatic default)]."""
+
+
+def _detected() -> int:
+    """The processors this process may run on: what Open3D reports as its limit when none was set."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
 @contextmanager
 def one_thread():
     """Inside: Open3D uses one CPU thread (a process-wide limit, so threads of one process share the block);
-    on leaving the last open block, the limit is what it was before the first."""
+    on leaving the last open block, the limit is what it was before the first (no limit, if none was set).
+    An Open3D without ``set_max_threads`` (before 0.20: OpenMP, where ``OMP_NUM_THREADS`` is the knob) is
+    left as it is."""
     import open3d as o3d
 
+    u = o3d.utility
+    if not hasattr(u, "set_max_threads"):
+        yield
+        return
     with _LOCK:
         if _DEPTH[0] == 0:
-            _DEPTH[1] = o3d.utility.get_max_threads()
-            o3d.utility.set_max_threads(1)
+            before = u.get_max_threads()
+            _DEPTH[1] = 0 if before == _detected() else before
+            u.set_max_threads(1)
         _DEPTH[0] += 1
     try:
         yield
@@ -43,4 +56,4 @@ def one_thread():
         with _LOCK:
             _DEPTH[0] -= 1
             if _DEPTH[0] == 0:
-                o3d.utility.set_max_threads(_DEPTH[1])
+                u.set_max_threads(_DEPTH[1])

@@ -368,6 +368,9 @@ class FlownReconstruction:
             grid.integrate(blocks, depth, intr, extr, 1.0, k.far, float(4.0))
         pcd = grid.extract_point_cloud(weight_threshold=0.5)
         pts = pcd.point.positions.numpy().astype(np.float64) if "positions" in pcd.point else np.zeros((0, 3))
+        # Open3D hands the surface points over in an order that changes between calls (its threads fill the list);
+        # sorted by (x, y, z), the merge that keeps each cell's first point keeps the same point every run
+        pts = pts[np.lexsort(pts.T[::-1])]
         raw, lab = self.raw_points()
         if not len(pts) or not len(raw):
             return np.zeros((0, 3)), np.zeros(0, np.int32)

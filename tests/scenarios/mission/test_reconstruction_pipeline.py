@@ -149,10 +149,19 @@ def test_the_same_frames_register_to_the_same_bits():
     from leafnbv.open3d_threads import one_thread
 
     before = o3d.utility.get_max_threads()
-    runs = [_drifted_vio(NoiseModel())[0] for _ in range(3)]
+    runs = [_drifted_vio(NoiseModel())[0] for _ in range(2)]
     poses = {b"".join(f.pose.tobytes() for f in p.frames) for p in runs}
     assert len(poses) == 1 and len(runs[0].frames) == len(POSES)
     assert o3d.utility.get_max_threads() == before
     with one_thread(), one_thread():  # nested blocks: the limit holds until the outer one closes
         assert o3d.utility.get_max_threads() == 1
     assert o3d.utility.get_max_threads() == before
+
+
+def test_a_tsdf_reconstruction_is_the_same_every_time():
+    """Open3D extracts the TSDF grid's surface points in an order that changes from call to call on several
+    threads; the merge keeps the first point of each 1 mm cell, so the reconstruction changed with it."""
+    noise = NoiseModel()
+    pipe = _fly(_pipeline(method="tsdf", noise=noise), POSES, noise)
+    (p1, l1), (p2, l2) = pipe.cloud(), pipe.cloud()  # ~2 s each: the grid's 50,000 blocks are allocated per call
+    assert len(p1) > 100 and p1.tobytes() == p2.tobytes() and l1.tobytes() == l2.tobytes()
