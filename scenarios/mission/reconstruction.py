@@ -351,8 +351,10 @@ class FlownReconstruction:
         if not self.frames:
             return np.zeros((0, 3)), np.zeros(0, np.int32)
         vox = self.tsdf_voxel
+        # room for 1,000 blocks of 16^3 voxels to start with (32 MB); Open3D's hash map grows as blocks come.  A
+        # fixed 50,000 allocated 1.6 GB and took 1.3 s per call, where five 424 x 240 frames filled 347 blocks
         grid = o3d.t.geometry.VoxelBlockGrid(("tsdf", "weight"), (o3c.float32, o3c.float32), ((1,), (1,)), vox, 16,
-                                             50000, o3c.Device("CPU:0"))
+                                             1000, o3c.Device("CPU:0"))
         for f in self.frames:
             k = f.frame.intrinsics
             # Open3D puts pixel centres at integers; the renderer's rays pass through (j + 0.5, i + 0.5)

@@ -163,5 +163,5 @@ def test_a_tsdf_reconstruction_is_the_same_every_time():
     threads; the merge keeps the first point of each 1 mm cell, so the reconstruction changed with it."""
     noise = NoiseModel()
     pipe = _fly(_pipeline(method="tsdf", noise=noise), POSES, noise)
-    (p1, l1), (p2, l2) = pipe.cloud(), pipe.cloud()  # ~2 s each: the grid's 50,000 blocks are allocated per call
+    (p1, l1), (p2, l2) = pipe.cloud(), pipe.cloud()
     assert len(p1) > 100 and p1.tobytes() == p2.tobytes() and l1.tobytes() == l2.tobytes()
