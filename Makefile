@@ -15,7 +15,7 @@ demo: $(STAMP)
 
 # The suite on every core and one more (pytest-xdist; JOBS=0 runs it in this one process), the 25 slowest tests listed at the end.
 # One worker more than the machine has cores: many tests wait on sockets, subprocesses and a vehicle's clock
-# (658-660 tests with 3 workers on 2 cores, on 2026-12-25: 2 min 50 s - 3 min 18 s over fourteen runs, four under 3 min,
+# (658-660 tests with 3 workers on 2 cores, on 2026-12-25: 2 min 50 s - 3 min 40 s over seventeen runs, four under 3 min,
 # 320-355 CPU-s.  OMP_NUM_THREADS=1 (Open3D's and OpenBLAS's threads off) took 3 min 47 s against 3 min 11 s
 # beside it: their threads fill the cores while a worker waits.  4 workers
 # measured the same as 3 within the host's noise (3 min 4-21 s against 3 min 2-14 s, on an earlier tree); on
