@@ -18,18 +18,14 @@ thread to pay for itself.
 
 from __future__ import annotations
 
-import os
 import threading
 from contextlib import contextmanager
+
+from leafnbv.processors import available_cpus
 
 _LOCK = threading.Lock()
 _DEPTH = [0, 0]
 """[blocks open, the limit to put back when the last closes (0: Open3D's automatic default)]."""
-
-
-def _detected() -> int:
-    """The processors this process may run on: what Open3D reports as its limit when none was set."""
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
 @contextmanager
@@ -47,7 +43,7 @@ def one_thread():
     with _LOCK:
         if _DEPTH[0] == 0:
             before = u.get_max_threads()
-            _DEPTH[1] = 0 if before == _detected() else before
+            _DEPTH[1] = 0 if before == available_cpus() else before  # what Open3D reports with no limit set
             u.set_max_threads(1)
         _DEPTH[0] += 1
     try:

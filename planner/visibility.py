@@ -20,6 +20,7 @@ from leafnbv.atomicio import atomic_path
 from leafnbv.cachefile import read_entry
 from leafnbv.planner.hpr import PAPER_RADIUS, VisibilityError, hpr_visible
 from leafnbv.planner.views import View
+from leafnbv.processors import available_cpus
 
 
 class VisibilityModel(Protocol):
@@ -53,11 +54,6 @@ class Frustum:
 def points_digest(points: np.ndarray) -> str:
     """Hex SHA-1 of an (N, 3) float64 array."""
     return hashlib.sha1(np.ascontiguousarray(points, dtype=np.float64).tobytes()).hexdigest()
-
-
-def _cores() -> int:
-    """Processors this process may run on."""
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
 def _default_cache() -> Path | None:
@@ -114,7 +110,7 @@ class CachedVisibility:
         """``[visible(v) for v in views]``; where :attr:`thread_safe`, on ``workers`` threads (default: the
         machine's cores).  Each view is computed alone, so the result is the same either way."""
         views = list(views)
-        n = min(len(views), workers or _cores())
+        n = min(len(views), workers or available_cpus())
         if not self.thread_safe or n < 2:
             return [self.visible(v) for v in views]
         from concurrent.futures import ThreadPoolExecutor

@@ -9,12 +9,12 @@ keys here; what differs lives in their own modules.
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, field
 from typing import Annotated, Literal
 
 from leafnbv.planner.hpr import PAPER_RADIUS
 from leafnbv.planner.methods import Scoring
+from leafnbv.processors import available_cpus
 from leafnbv.scenarios.config.schema import Range, positive
 
 Cultivar = Literal["A", "B"]
@@ -122,10 +122,6 @@ class MetricsSection:
     """Distance under which a point counts in F1, metres; F1 is also reported at 1, 2 and 5 mm."""
     surface: bool = False
     """Per-leaf Poisson surface metrics (HD, NC, RMS, area; slow: seconds per leaf)."""
-
-
-def available_cpus() -> int:
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 
 @dataclass(frozen=True)

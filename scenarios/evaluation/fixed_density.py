@@ -72,8 +72,7 @@ def align_to(source: np.ndarray, target: np.ndarray, stages=ALIGN_STAGES) -> np.
         res = reg.registration_icp(src, dst, d, t, reg.TransformationEstimationPointToPoint(),
                                    reg.ICPConvergenceCriteria(max_iteration=30))
         if len(res.correspondence_set) >= 3:
-            t = np.round(np.asarray(res.transformation), ALIGN_DECIMALS)
-            t[3] = (0.0, 0.0, 0.0, 1.0)
+            t = np.round(np.asarray(res.transformation), ALIGN_DECIMALS)  # the bottom row stays (0, 0, 0, 1)
     return t
 
 

@@ -238,7 +238,7 @@ def make_executor(name: str, out, workers: int | None = None, scheduler: str | N
     """An executor by name; ``workers`` None means two, or as many as this machine has if fewer."""
     if scheduler and name not in ("dask", "auto"):
         raise ExecutorError(f"--scheduler needs the dask executor, not {name!r}")
-    from leafnbv.scenarios.config.sections import available_cpus
+    from leafnbv.processors import available_cpus
 
     workers = workers if workers is not None else min(2, available_cpus())
     if name == "auto":

@@ -18,6 +18,7 @@ import numpy as np
 
 from leafnbv.atomicio import atomic_path
 from leafnbv.cachefile import read_entry
+from leafnbv.processors import available_cpus
 from leafnbv.sim.plant.meshing import LeafMesh, MeshParams, mesh_leaf
 
 
@@ -102,7 +103,7 @@ def mesh_leaves(leaves: list[np.ndarray], params: MeshParams = MeshParams(), cac
     out = [_read_cached(path) for path in paths]  # each entry read once
     missing = [k for k, m in enumerate(out) if m is None]
     if workers is None:
-        workers = min(4, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
+        workers = min(4, available_cpus())
     bar = None
     if progress and missing:
         from tqdm import tqdm

@@ -13,31 +13,19 @@ from leafnbv.flight.mavlink.companion_link import CompanionLink, CompanionParams
 from leafnbv.flight.mavlink.link import MavlinkRejected  # noqa: E402
 from leafnbv.flight.mavlink.modes import Behaviour  # noqa: E402
 
-from test_mavlink_vehicle import ORIGIN, rig  # noqa: E402,F401 (the fixture)
+from test_mavlink_vehicle import ORIGIN, record_on_assignment, rig  # noqa: E402,F401 (rig: the fixture)
 
 mav = mavutil.mavlink
 NAN = float("nan")
-
-
-def _record_when_phase_clears(v):
-    """Records ``(len(path), flight_seconds)`` each time a flight phase of ``v.pilot`` turns None."""
-    seen = []
-
-    class Watched(type(v.pilot)):
-        def __setattr__(self, name, value):
-            if name == "phase" and value is None and getattr(self, "phase", None) is not None:
-                seen.append((len(v.path), v.flight_seconds))
-            super().__setattr__(name, value)
-
-    v.pilot.__class__ = Watched
-    return seen
 
 
 def test_ardupilot_refuses_a_second_take_off_in_flight_and_flies_the_first_once(rig):
     r = rig(speed=1.0)  # paced: the climb takes its vehicle seconds of wall time, so the repeat comes mid-climb
     r.link.set_mode("GUIDED")
     r.link.arm()
-    seen = _record_when_phase_clears(r.v)
+    # (paths, flight_seconds) each time a flight phase ends
+    seen = record_on_assignment(r.v.pilot, "phase", lambda old, new: new is None and old is not None,
+                                lambda: (len(r.v.path), r.v.flight_seconds))
     r.link.command(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, NAN, 0, 0, 0.3)
     r.wait(lambda: not r.v.landed and r.position()[2] > 0.1, what="climbing")
     with pytest.raises(MavlinkRejected, match="FAILED"):  # ArduCopter: "can't takeoff again!"

@@ -97,6 +97,21 @@ def rig(request):
         r.close()
 
 
+def record_on_assignment(obj, name, when, record):
+    """A list that gets ``record()`` each time ``obj.<name>`` is assigned a value for which ``when(old, new)``
+    holds, at that moment, on the assigning thread (``obj``'s class is swapped for a subclass that watches)."""
+    seen = []
+
+    class Watched(type(obj)):
+        def __setattr__(self, attr, value):
+            if attr == name and when(getattr(self, attr, None), value):
+                seen.append(record())
+            super().__setattr__(attr, value)
+
+    obj.__class__ = Watched
+    return seen
+
+
 def _wp(seq, frame, x, y, z, cmd=16, p1=0.0, p4=float("nan")):
     return MissionItem(seq, frame, cmd, param1=p1, param4=p4, x=x, y=y, z=z)
 

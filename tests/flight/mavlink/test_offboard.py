@@ -15,7 +15,7 @@ from leafnbv.flight.mavlink.link import MavlinkRejected  # noqa: E402
 from leafnbv.flight.mavlink.offboard import Sample, StreamedLeg  # noqa: E402
 from leafnbv.flight.trajectory import Limits, Waypoint, plan_leg  # noqa: E402
 
-from test_mavlink_vehicle import rig  # noqa: E402,F401 (the fixture)
+from test_mavlink_vehicle import record_on_assignment, rig  # noqa: E402,F401 (rig: the fixture)
 
 mav = mavutil.mavlink
 
@@ -88,20 +88,6 @@ def _keep_alive(r, p):
                                                  0, 0, 0, 0, 0, 0, float(np.pi / 2), 0)
 
 
-def _record_when_flying_ends(v):
-    """Records ``(flight_seconds, len(path), paths before)`` the moment ``v.offboard.flying`` turns False."""
-    seen, paths = [], len(v.path)
-
-    class Watched(type(v.offboard)):
-        def __setattr__(self, name, value):
-            if name == "flying" and value is False and self.flights:
-                seen.append((v.flight_seconds, len(v.path), paths))
-            super().__setattr__(name, value)
-
-    v.offboard.__class__ = Watched
-    return seen
-
-
 def test_px4_offboard_needs_a_stream_then_follows_the_streamed_reference_and_fails_safe_when_it_stops(rig):
     r = rig(flavour="px4")
     r.link.arm()
@@ -115,7 +101,9 @@ def test_px4_offboard_needs_a_stream_then_follows_the_streamed_reference_and_fai
     assert r.v.mode.name == "OFFBOARD" and r.v.offboard.flights == 0  # keep-alives at the pad move nothing
     up = plan_leg(Waypoint(start, 0.0, 0.0), Waypoint(start + [0.2, 0.1, 0.3], 0.0, 0.0), Limits(0.5, 1.0, 4.0, 1.0))
     before = r.v.flight_seconds
-    seen = _record_when_flying_ends(r.v)
+    paths = len(r.v.path)  # (flight_seconds, paths, paths before) the moment a flight's ``flying`` clears
+    seen = record_on_assignment(r.v.offboard, "flying", lambda old, new: new is False and r.v.offboard.flights,
+                                lambda: (r.v.flight_seconds, len(r.v.path), paths))
     _stream_leg(r, up)
     r.wait(lambda: r.v.offboard.flights == 1 and not r.v.offboard.flying, what="the streamed leg flown")
     # the ground station's thread may look the moment ``flying`` clears: the leg's time and path are in by then
